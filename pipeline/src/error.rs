@@ -1,0 +1,43 @@
+use thiserror::Error;
+
+/// Everything that can go wrong inside the pipeline crate.
+#[derive(Debug, Error)]
+pub enum PipelineError {
+    /// A structured message could not be turned into or read from JSON.
+    #[error("{family} message is not valid JSON for schema version {version}: {source}")]
+    Json {
+        /// The message family being encoded or decoded.
+        family: &'static str,
+        /// The schema version this build reads and writes.
+        version: u32,
+        /// What serde_json said.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A camera frame's byte count does not match its size and pixel format.
+    #[error(
+        "camera {camera_id} frame {frame_seq}: {width_px}x{height_px} {format} needs {expected} bytes, got {actual}"
+    )]
+    FrameSize {
+        /// Camera the frame came from.
+        camera_id: u8,
+        /// Frame sequence number.
+        frame_seq: u64,
+        /// Width in pixels.
+        width_px: u32,
+        /// Height in pixels.
+        height_px: u32,
+        /// Pixel format name.
+        format: &'static str,
+        /// Bytes the size and format call for.
+        expected: u64,
+        /// Bytes present.
+        actual: u64,
+    },
+    /// A pixel format name that no camera or log should carry.
+    #[error("unknown pixel format {0:?} (known: rgb8, bgr8, yuyv, mono8)")]
+    UnknownPixelFormat(String),
+    /// Structured JSON was asked of the frame family, which is stored as an image.
+    #[error("camera frames are images, not JSON messages")]
+    FrameIsNotJson,
+}

@@ -1,0 +1,80 @@
+use crate::{Team, TimeNs};
+use serde::{Deserialize, Serialize};
+
+/// The filtered and predicted world at one tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct WorldState {
+    /// The tick time everything is predicted to.
+    pub now_ns: TimeNs,
+    /// Tracked robots, sorted by team then robot id.
+    pub robots: Vec<RobotState>,
+    /// The ball, if tracked.
+    pub ball: Option<BallState>,
+    /// Who is estimated to have the ball.
+    pub possession: Possession,
+}
+
+/// A tracked robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct RobotState {
+    /// Team.
+    pub team: Team,
+    /// Robot id.
+    pub robot_id: u8,
+    /// Field x, millimetres.
+    pub x_mm: f64,
+    /// Field y, millimetres.
+    pub y_mm: f64,
+    /// Heading, radians in (-π, π].
+    pub heading_rad: f64,
+    /// Velocity along x, millimetres per second.
+    pub vx_mm_per_s: f64,
+    /// Velocity along y, millimetres per second.
+    pub vy_mm_per_s: f64,
+    /// Turn rate, radians per second.
+    pub omega_rad_per_s: f64,
+    /// One-sigma position uncertainty, millimetres.
+    pub position_sigma_mm: f64,
+    /// One-sigma heading uncertainty, radians.
+    pub heading_sigma_rad: f64,
+    /// Time since the last detection that updated this track.
+    pub age_ns: TimeNs,
+    /// Cameras that saw it in its last update, sorted.
+    pub seen_by_cameras: Vec<u8>,
+}
+
+/// The tracked ball.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct BallState {
+    /// Field x, millimetres.
+    pub x_mm: f64,
+    /// Field y, millimetres.
+    pub y_mm: f64,
+    /// Velocity along x, millimetres per second.
+    pub vx_mm_per_s: f64,
+    /// Velocity along y, millimetres per second.
+    pub vy_mm_per_s: f64,
+    /// One-sigma position uncertainty, millimetres.
+    pub position_sigma_mm: f64,
+    /// Time since the last detection that updated it.
+    pub age_ns: TimeNs,
+    /// Cameras that saw it in its last update, sorted.
+    pub seen_by_cameras: Vec<u8>,
+}
+
+/// Who is estimated to control the ball.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case", tag = "holder")]
+pub enum Possession {
+    /// Nobody is near enough.
+    Free,
+    /// A robot of a team has it.
+    Robot {
+        /// The robot's team.
+        team: Team,
+        /// The robot's id.
+        robot_id: u8,
+    },
+    /// Two robots of opposite teams are on it.
+    Contested,
+}
