@@ -22,7 +22,7 @@ pub enum PipelineError {
         /// Camera the frame came from.
         camera_id: u8,
         /// Frame sequence number.
-        frame_seq: u64,
+        frame_seq: u32,
         /// Width in pixels.
         width_px: u32,
         /// Height in pixels.

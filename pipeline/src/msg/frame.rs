@@ -53,8 +53,9 @@ impl PixelFormat {
 pub struct CameraFrame {
     /// Which camera took it.
     pub camera_id: u8,
-    /// The camera's frame counter; repeats mark duplicated frames.
-    pub frame_seq: u64,
+    /// The camera's frame counter (wraps after 2^32 frames, 828 days at 60 fps);
+    /// repeats mark duplicated frames.
+    pub frame_seq: u32,
     /// When the sensor captured it.
     pub capture_ns: TimeNs,
     /// Width in pixels.
@@ -69,7 +70,7 @@ pub struct CameraFrame {
 
 impl CameraFrame {
     /// A black RGB frame, for tests and placeholders in tools.
-    pub fn black(camera_id: u8, frame_seq: u64, capture_ns: TimeNs, width_px: u32, height_px: u32) -> CameraFrame {
+    pub fn black(camera_id: u8, frame_seq: u32, capture_ns: TimeNs, width_px: u32, height_px: u32) -> CameraFrame {
         CameraFrame {
             camera_id,
             frame_seq,

@@ -7,7 +7,7 @@ pub struct Detections {
     /// The camera that took the frame.
     pub camera_id: u8,
     /// The frame's sequence number.
-    pub frame_seq: u64,
+    pub frame_seq: u32,
     /// The frame's capture time.
     pub capture_ns: TimeNs,
     /// Colour blobs kept after filtering, sorted by label then area (largest first).

@@ -1,0 +1,111 @@
+//! Loading one block (chunk or loose message) into its records, checking
+//! the chunk's CRC and decompressing it.
+
+use super::scan::{Block, BlockKind, ChannelInfo, MAX_RECORD_BYTES, SchemaInfo};
+use crate::LogError;
+use mcap::records::{MessageHeader, Record};
+use std::io::{Read, Seek, SeekFrom};
+use std::sync::Arc;
+
+/// One record found inside a block.
+pub(crate) enum Item {
+    Schema(Arc<SchemaInfo>),
+    Channel(Arc<ChannelInfo>),
+    Message { header: MessageHeader, data: Vec<u8> },
+}
+
+/// Reads the block's record from `src` and returns what it holds, in order.
+/// A chunk that fails its CRC or does not decompress is a `CorruptChunk`.
+pub(crate) fn load_block<R: Read + Seek>(
+    src: &mut R,
+    path: &str,
+    block: &Block,
+) -> Result<Vec<Item>, LogError> {
+    let mut record = vec![0u8; block.body_len as usize];
+    src.seek(SeekFrom::Start(block.offset + 9))
+        .and_then(|_| src.read_exact(&mut record))
+        .map_err(|e| LogError::io(path, format!("read the record at byte {} of", block.offset), e))?;
+    let corrupt = |reason: String| LogError::CorruptChunk {
+        path: path.to_owned(),
+        offset: block.offset,
+        start_ns: block.start_ns,
+        end_ns: block.end_ns,
+        reason,
+    };
+    match &block.kind {
+        BlockKind::Message => {
+            let mut items = Vec::with_capacity(1);
+            push_record(&mut items, 0x05, &record).map_err(|reason| LogError::BadRecord {
+                path: path.to_owned(),
+                offset: block.offset,
+                reason,
+            })?;
+            Ok(items)
+        }
+        BlockKind::Chunk { .. } => {
+            let (header, data) = match mcap::parse_record(0x06, &record) {
+                Ok(Record::Chunk { header, data }) => (header, data),
+                Ok(_) => return Err(corrupt("not a chunk".into())),
+                Err(e) => return Err(corrupt(format!("chunk header: {e}"))),
+            };
+            if header.uncompressed_size > MAX_RECORD_BYTES {
+                return Err(corrupt(format!("claims {} uncompressed bytes", header.uncompressed_size)));
+            }
+            let records = match header.compression.as_str() {
+                "" => data.into_owned(),
+                "zstd" => zstd::bulk::decompress(&data, header.uncompressed_size as usize)
+                    .map_err(|e| corrupt(format!("zstd: {e}")))?,
+                other => return Err(corrupt(format!("compression {other:?} is not supported by wingers (it writes zstd)"))),
+            };
+            if records.len() as u64 != header.uncompressed_size {
+                return Err(corrupt(format!(
+                    "decompressed to {} bytes, the header says {}",
+                    records.len(),
+                    header.uncompressed_size
+                )));
+            }
+            if header.uncompressed_crc != 0 {
+                let calculated = crc32fast::hash(&records);
+                if calculated != header.uncompressed_crc {
+                    return Err(corrupt(format!(
+                        "CRC mismatch: saved {:#010x}, calculated {calculated:#010x}",
+                        header.uncompressed_crc
+                    )));
+                }
+            }
+            let mut items = Vec::new();
+            let mut at = 0usize;
+            while at < records.len() {
+                if records.len() - at < 9 {
+                    return Err(corrupt(format!("{} stray bytes at the end of the records", records.len() - at)));
+                }
+                let opcode = records[at];
+                let len = u64::from_le_bytes(records[at + 1..at + 9].try_into().unwrap_or_default());
+                let body_at = at + 9;
+                let end = usize::try_from(len).ok().and_then(|l| body_at.checked_add(l));
+                let Some(end) = end.filter(|&e| e <= records.len()) else {
+                    return Err(corrupt(format!("a record inside claims {len} bytes past the chunk's end")));
+                };
+                push_record(&mut items, opcode, &records[body_at..end]).map_err(corrupt)?;
+                at = end;
+            }
+            Ok(items)
+        }
+    }
+}
+
+fn push_record(items: &mut Vec<Item>, opcode: u8, body: &[u8]) -> Result<(), String> {
+    match opcode {
+        0x03 | 0x04 | 0x05 => match mcap::parse_record(opcode, body).map_err(|e| e.to_string())? {
+            Record::Schema { header, data } => {
+                items.push(Item::Schema(Arc::new(SchemaInfo::from_record(&header, &data))));
+            }
+            Record::Channel(c) => items.push(Item::Channel(Arc::new(ChannelInfo::from_record(&c)))),
+            Record::Message { header, data } => items.push(Item::Message { header, data: data.into_owned() }),
+            _ => {}
+        },
+        // Anything else inside a chunk is not for readers of messages.
+        _ => {}
+    }
+    Ok(())
+}

@@ -1,0 +1,391 @@
+//! The streaming reader: typed messages in log-time order, in bounded memory.
+//!
+//! Blocks are loaded in order of the earliest time they claim; a message is
+//! released only once no unloaded block can hold an earlier one. Memory is
+//! then bounded by the blocks whose time ranges overlap, a handful of 1 MiB
+//! chunks for a wingers log. Damage is not fatal: a corrupt chunk, a
+//! truncated tail or a message that does not decode becomes a warning, and
+//! reading goes on with the rest.
+
+use super::block::{Item, load_block};
+use super::codec;
+use super::meta::{LogMeta, METADATA_NAME};
+use super::scan::{ChannelInfo, LogIndex, SchemaInfo, ScanEnd, scan};
+use super::topics::VERSION_KEY;
+use super::writer::LogEntry;
+use crate::LogError;
+use pipeline::{Family, TimeNs};
+use std::cmp::{Ordering, Reverse};
+use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
+use std::fs::File;
+use std::io::{BufReader, Read, Seek};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Which messages to read.
+#[derive(Debug, Clone, Default)]
+pub struct ReadOptions {
+    /// Only these topics; `None` for all.
+    pub topics: Option<BTreeSet<String>>,
+    /// Only messages logged at or after this time.
+    pub start_ns: Option<TimeNs>,
+    /// Only messages logged before this time.
+    pub end_ns: Option<TimeNs>,
+}
+
+impl ReadOptions {
+    fn wants_time(&self, log_time: u64) -> bool {
+        self.start_ns.is_none_or(|s| log_time >= s.as_mcap_ns())
+            && self.end_ns.is_none_or(|e| log_time < e.as_mcap_ns())
+    }
+
+    fn wants_range(&self, start: u64, end: u64) -> bool {
+        self.start_ns.is_none_or(|s| end >= s.as_mcap_ns())
+            && self.end_ns.is_none_or(|e| start < e.as_mcap_ns())
+    }
+
+    fn wants_topic(&self, topic: &str) -> bool {
+        self.topics.as_ref().is_none_or(|t| t.contains(topic))
+    }
+}
+
+/// A message as stored, before it is decoded.
+#[derive(Debug, Clone)]
+pub struct RawMessage {
+    /// Its channel.
+    pub channel: Arc<ChannelInfo>,
+    /// The channel's schema, if it has one.
+    pub schema: Option<Arc<SchemaInfo>>,
+    /// MCAP sequence (frame number for camera frames).
+    pub sequence: u32,
+    /// Receive time.
+    pub log_time_ns: u64,
+    /// Capture time.
+    pub publish_time_ns: u64,
+    /// The payload.
+    pub data: Vec<u8>,
+    /// Offset of the chunk or record that held it.
+    pub block_offset: u64,
+}
+
+/// Counts of what a reader has seen so far.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReadStats {
+    /// Blocks loaded and intact.
+    pub blocks_read: u64,
+    /// Blocks skipped as corrupt.
+    pub blocks_corrupt: u64,
+    /// Messages handed out.
+    pub messages: u64,
+    /// Messages skipped (undecodable, unknown channel or schema).
+    pub messages_skipped: u64,
+}
+
+struct Pending {
+    log_time: u64,
+    rank: usize,
+    item_seq: usize,
+    channel_id: u16,
+    sequence: u32,
+    publish_time: u64,
+    data: Vec<u8>,
+    block_offset: u64,
+}
+
+impl Pending {
+    fn key(&self) -> (u64, usize, usize) {
+        (self.log_time, self.rank, self.item_seq)
+    }
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        self.key() == other.key()
+    }
+}
+impl Eq for Pending {}
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.key().cmp(&other.key())
+    }
+}
+
+/// Reads a log's messages in log-time order.
+///
+/// As an iterator it yields typed [`LogEntry`]s; `Err` items are messages
+/// that could not be decoded, and iteration may go on past them. Chunks that
+/// could not be read at all are in [`LogReader::warnings`].
+pub struct LogReader<R> {
+    src: R,
+    path: String,
+    index: LogIndex,
+    meta: Option<LogMeta>,
+    options: ReadOptions,
+    schemas: BTreeMap<u16, Arc<SchemaInfo>>,
+    channels: BTreeMap<u16, Arc<ChannelInfo>>,
+    order: Vec<usize>,
+    next_rank: usize,
+    heap: BinaryHeap<Reverse<Pending>>,
+    warnings: Vec<LogError>,
+    warned_channels: BTreeSet<u16>,
+    stats: ReadStats,
+    failed: bool,
+}
+
+impl LogReader<BufReader<File>> {
+    /// Opens a log file.
+    pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, LogError> {
+        let path = path.as_ref();
+        let name = path.display().to_string();
+        let file = File::open(path).map_err(|e| LogError::io(&name, "open", e))?;
+        LogReader::new(BufReader::with_capacity(1 << 20, file), &name, options)
+    }
+}
+
+impl<R: Read + Seek> LogReader<R> {
+    /// Reads a log from any seekable source; `name` names it in errors.
+    pub fn new(mut src: R, name: &str, options: ReadOptions) -> Result<Self, LogError> {
+        let index = scan(&mut src, name)?;
+        let meta = match index.metadata.iter().find(|m| m.name == METADATA_NAME) {
+            Some(m) => Some(LogMeta::from_map(name, &m.metadata)?),
+            None => None,
+        };
+        let mut order: Vec<usize> = (0..index.blocks.len())
+            .filter(|&i| options.wants_range(index.blocks[i].start_ns, index.blocks[i].end_ns))
+            .collect();
+        order.sort_by_key(|&i| (index.blocks[i].start_ns, index.blocks[i].offset));
+        let mut warnings = Vec::new();
+        if let ScanEnd::Truncated { offset, reason } = &index.end {
+            warnings.push(LogError::Truncated {
+                path: name.to_owned(),
+                offset: *offset,
+                file_len: index.file_len,
+                reason: reason.clone(),
+            });
+        }
+        Ok(LogReader {
+            src,
+            path: name.to_owned(),
+            schemas: index.schemas.clone(),
+            channels: index.channels.clone(),
+            index,
+            meta,
+            options,
+            order,
+            next_rank: 0,
+            heap: BinaryHeap::new(),
+            warnings,
+            warned_channels: BTreeSet::new(),
+            stats: ReadStats::default(),
+            failed: false,
+        })
+    }
+
+    /// The file's structure as scanned.
+    pub fn index(&self) -> &LogIndex {
+        &self.index
+    }
+
+    /// The run's metadata, if the log has a `wingers` record.
+    pub fn meta(&self) -> Option<&LogMeta> {
+        self.meta.as_ref()
+    }
+
+    /// Damage found so far: truncation, corrupt chunks, skipped topics.
+    pub fn warnings(&self) -> &[LogError] {
+        &self.warnings
+    }
+
+    /// What has been read so far.
+    pub fn stats(&self) -> &ReadStats {
+        &self.stats
+    }
+
+    /// Channels known so far (all of them once reading is done), by id.
+    pub fn channels(&self) -> &BTreeMap<u16, Arc<ChannelInfo>> {
+        &self.channels
+    }
+
+    /// Schemas known so far, by id.
+    pub fn schemas(&self) -> &BTreeMap<u16, Arc<SchemaInfo>> {
+        &self.schemas
+    }
+
+    fn load_next_block(&mut self) -> Result<(), LogError> {
+        let rank = self.next_rank;
+        self.next_rank += 1;
+        let block = &self.index.blocks[self.order[rank]];
+        let block_offset = block.offset;
+        let items = match load_block(&mut self.src, &self.path, block) {
+            Ok(items) => items,
+            Err(e @ (LogError::CorruptChunk { .. } | LogError::BadRecord { .. })) => {
+                self.stats.blocks_corrupt += 1;
+                self.warnings.push(e);
+                return Ok(());
+            }
+            Err(e) => return Err(e),
+        };
+        self.stats.blocks_read += 1;
+        for (item_seq, item) in items.into_iter().enumerate() {
+            match item {
+                Item::Schema(s) => {
+                    self.schemas.insert(s.schema_id, s);
+                }
+                Item::Channel(c) => {
+                    self.channels.insert(c.channel_id, c);
+                }
+                Item::Message { header, data } => {
+                    if !self.options.wants_time(header.log_time) {
+                        continue;
+                    }
+                    if let Some(c) = self.channels.get(&header.channel_id)
+                        && !self.options.wants_topic(&c.topic)
+                    {
+                        continue;
+                    }
+                    self.heap.push(Reverse(Pending {
+                        log_time: header.log_time,
+                        rank,
+                        item_seq,
+                        channel_id: header.channel_id,
+                        sequence: header.sequence,
+                        publish_time: header.publish_time,
+                        data,
+                        block_offset,
+                    }));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The next message in log-time order, undecoded.
+    pub fn next_raw(&mut self) -> Option<Result<RawMessage, LogError>> {
+        if self.failed {
+            return None;
+        }
+        loop {
+            while self.next_rank < self.order.len()
+                && self.heap.peek().is_none_or(|Reverse(p)| {
+                    self.index.blocks[self.order[self.next_rank]].start_ns <= p.log_time
+                })
+            {
+                if let Err(e) = self.load_next_block() {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
+            }
+            let Reverse(p) = self.heap.pop()?;
+            let channel = match self.channels.get(&p.channel_id) {
+                Some(c) => Arc::clone(c),
+                None if self.next_rank < self.order.len() => {
+                    // Its channel record may sit in a block not yet loaded; look ahead once.
+                    self.heap.push(Reverse(p));
+                    if let Err(e) = self.load_next_block() {
+                        self.failed = true;
+                        return Some(Err(e));
+                    }
+                    continue;
+                }
+                None => {
+                    self.stats.messages_skipped += 1;
+                    if self.warned_channels.insert(p.channel_id) {
+                        self.warnings.push(LogError::UnknownChannel {
+                            path: self.path.clone(),
+                            offset: p.block_offset,
+                            channel_id: p.channel_id,
+                        });
+                    }
+                    continue;
+                }
+            };
+            if !self.options.wants_topic(&channel.topic) {
+                continue;
+            }
+            self.stats.messages += 1;
+            return Some(Ok(RawMessage {
+                schema: self.schemas.get(&channel.schema_id).cloned(),
+                channel,
+                sequence: p.sequence,
+                log_time_ns: p.log_time,
+                publish_time_ns: p.publish_time,
+                data: p.data,
+                block_offset: p.block_offset,
+            }));
+        }
+    }
+
+    /// Decodes a raw message into a typed entry. `Ok(None)` for topics whose
+    /// schema is not a wingers family (warned about once per topic).
+    pub fn decode(&mut self, raw: RawMessage) -> Result<Option<LogEntry>, LogError> {
+        let schema_name = raw.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        let Some(family) = Family::from_schema_name(schema_name) else {
+            if self.warned_channels.insert(raw.channel.channel_id) {
+                self.warnings.push(LogError::UnknownSchema {
+                    path: self.path.clone(),
+                    topic: raw.channel.topic.clone(),
+                    schema: schema_name.to_owned(),
+                });
+            }
+            self.stats.messages_skipped += 1;
+            return Ok(None);
+        };
+        // Frames use foxglove's schema, which carries no wingers version.
+        if family != Family::CameraFrame {
+            let found = raw.channel.metadata.get(VERSION_KEY).map(String::as_str).unwrap_or("none");
+            if found != family.version().to_string() {
+                if self.warned_channels.insert(raw.channel.channel_id) {
+                    self.warnings.push(LogError::TopicVersion {
+                        path: self.path.clone(),
+                        topic: raw.channel.topic.clone(),
+                        schema: schema_name.to_owned(),
+                        found: found.to_owned(),
+                        supported: family.version(),
+                    });
+                }
+                self.stats.messages_skipped += 1;
+                return Ok(None);
+            }
+        }
+        match codec::decode(family, &raw.channel.topic, raw.sequence, raw.publish_time_ns, raw.data) {
+            Ok(message) => Ok(Some(LogEntry {
+                receive_ns: TimeNs::from_mcap_ns(raw.log_time_ns),
+                capture_ns: TimeNs::from_mcap_ns(raw.publish_time_ns),
+                message,
+            })),
+            Err(reason) => {
+                self.stats.messages_skipped += 1;
+                Err(LogError::Decode {
+                    path: self.path.clone(),
+                    topic: raw.channel.topic.clone(),
+                    log_time_ns: raw.log_time_ns,
+                    offset: raw.block_offset,
+                    reason,
+                })
+            }
+        }
+    }
+}
+
+impl<R: Read + Seek> Iterator for LogReader<R> {
+    type Item = Result<LogEntry, LogError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            let raw = match self.next_raw()? {
+                Ok(raw) => raw,
+                Err(e) => return Some(Err(e)),
+            };
+            match self.decode(raw) {
+                Ok(Some(entry)) => return Some(Ok(entry)),
+                Ok(None) => continue,
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}

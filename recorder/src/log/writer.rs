@@ -1,0 +1,383 @@
+//! The log writer: MCAP with zstd chunks, on its own thread behind a bounded queue.
+//!
+//! Producers hand over whole messages (a frame's pixel buffer is moved, not
+//! copied); the writer thread encodes them, adds channels as topics first
+//! appear, and closes a chunk at least every `flush_interval` of log time so
+//! that a crash loses at most that much. After a failure it refuses writes.
+
+use super::codec;
+use super::meta::{LogMeta, METADATA_NAME};
+use super::topics::{channel_metadata, fixed_topic, schema_def, topic_of};
+use crate::LogError;
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
+use mcap::records::{MessageHeader, Metadata};
+use pipeline::{Family, Message, TimeNs};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// One message with the two times the log keeps for it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogEntry {
+    /// When the recorder received it (MCAP `log_time`).
+    pub receive_ns: TimeNs,
+    /// When it was captured or made (MCAP `publish_time`).
+    pub capture_ns: TimeNs,
+    /// The message.
+    pub message: Message,
+}
+
+impl LogEntry {
+    /// An entry received at the time it was made (ticks, pipeline outputs).
+    pub fn at(time_ns: TimeNs, message: Message) -> LogEntry {
+        LogEntry { receive_ns: time_ns, capture_ns: time_ns, message }
+    }
+}
+
+/// How the writer writes.
+#[derive(Debug, Clone)]
+pub struct WriterOptions {
+    /// Target uncompressed chunk size.
+    pub chunk_bytes: u64,
+    /// zstd level (1 is fastest; frames dominate and barely gain from more).
+    pub zstd_level: u32,
+    /// zstd worker threads; 0 compresses on the writer thread itself.
+    pub zstd_threads: u32,
+    /// Messages the queue holds before `write` blocks and `try_write` drops.
+    pub queue_depth: usize,
+    /// Longest log time a chunk stays open, which bounds what a crash loses.
+    pub flush_interval: TimeNs,
+    /// Longest wall time a chunk stays open while no message arrives.
+    pub idle_flush: Duration,
+}
+
+impl Default for WriterOptions {
+    fn default() -> Self {
+        WriterOptions {
+            chunk_bytes: 1 << 20,
+            zstd_level: 1,
+            zstd_threads: 0,
+            queue_depth: 256,
+            flush_interval: TimeNs::from_millis(250),
+            idle_flush: Duration::from_millis(250),
+        }
+    }
+}
+
+impl WriterOptions {
+    /// The `mcap` options these settings stand for (the bare-writer baseline uses them too).
+    pub fn mcap_options(&self) -> mcap::WriteOptions {
+        mcap::WriteOptions::new()
+            .profile("wingers")
+            .library(concat!("wingers-recorder ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(self.zstd_level)
+            .compression_threads(self.zstd_threads)
+            .chunk_size(Some(self.chunk_bytes))
+    }
+}
+
+/// What a finished writer did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct WriteReport {
+    /// Messages written, per topic (sorted by topic).
+    pub messages_by_topic: BTreeMap<String, u64>,
+    /// Payload bytes written, before compression.
+    pub payload_bytes: u64,
+    /// Camera frame pixel bytes written.
+    pub frame_bytes: u64,
+    /// Messages `try_write` dropped because the queue was full.
+    pub dropped: u64,
+    /// Length of the finished file.
+    pub file_bytes: u64,
+    /// CPU time the writer thread used (Linux; 0 elsewhere).
+    pub writer_cpu_ns: u64,
+}
+
+impl WriteReport {
+    /// All messages written.
+    pub fn messages(&self) -> u64 {
+        self.messages_by_topic.values().sum()
+    }
+}
+
+struct Shared {
+    failure: Mutex<Option<String>>,
+    failed: AtomicBool,
+    dropped: AtomicU64,
+}
+
+/// An open log being written. Call [`LogWriter::finish`] to close it; a
+/// writer dropped without it still closes the file properly.
+pub struct LogWriter {
+    path: String,
+    tx: Option<Sender<LogEntry>>,
+    thread: Option<JoinHandle<Result<WriteReport, LogError>>>,
+    shared: Arc<Shared>,
+}
+
+impl LogWriter {
+    /// Creates (or truncates) `path` and starts the writer thread. The
+    /// metadata record and the channels of every fixed topic are written at once.
+    pub fn create(path: impl AsRef<Path>, meta: &LogMeta, options: WriterOptions) -> Result<LogWriter, LogError> {
+        let path_buf: PathBuf = path.as_ref().to_owned();
+        let name = path_buf.display().to_string();
+        let file = File::create(&path_buf).map_err(|e| LogError::io(&name, "create", e))?;
+        let mcap_err = |source| LogError::Mcap { path: name.clone(), source };
+        let mut mcap = options.mcap_options().create(BufWriter::with_capacity(4 << 20, file)).map_err(mcap_err)?;
+        mcap.write_metadata(&Metadata { name: METADATA_NAME.into(), metadata: meta.to_map() })
+            .map_err(mcap_err)?;
+        let mut state = WriterState {
+            path: name.clone(),
+            mcap,
+            channels: BTreeMap::new(),
+            sequences: BTreeMap::new(),
+            buf: Vec::new(),
+            report: WriteReport::default(),
+            chunk_open_since: None,
+            flush_interval: options.flush_interval,
+        };
+        // Fixed topics first, in a chunk of their own that sorts first, so a
+        // reader of a truncated file knows every channel before any message.
+        for family in Family::ALL {
+            if !matches!(family, Family::CameraFrame | Family::Detections) {
+                state.channel_for(family, None)?;
+            }
+        }
+        state.mcap.flush().map_err(mcap_err)?;
+
+        let shared = Arc::new(Shared {
+            failure: Mutex::new(None),
+            failed: AtomicBool::new(false),
+            dropped: AtomicU64::new(0),
+        });
+        let (tx, rx) = bounded(options.queue_depth.max(1));
+        let thread_shared = Arc::clone(&shared);
+        let idle = options.idle_flush;
+        let thread = std::thread::Builder::new()
+            .name("log-writer".into())
+            .spawn(move || state.run(rx, idle, &thread_shared))
+            .map_err(|e| LogError::io(&name, "start the writer thread for", e))?;
+        Ok(LogWriter { path: name, tx: Some(tx), thread: Some(thread), shared })
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    fn refuse_if_failed(&self) -> Result<(), LogError> {
+        if self.shared.failed.load(Ordering::Acquire) {
+            let reason = self.shared.failure.lock().map(|f| f.clone().unwrap_or_default()).unwrap_or_default();
+            return Err(LogError::WriterFailed { path: self.path.clone(), reason });
+        }
+        Ok(())
+    }
+
+    /// Queues a message, waiting while the queue is full (lockstep runs, tools).
+    pub fn write(&self, entry: LogEntry) -> Result<(), LogError> {
+        self.refuse_if_failed()?;
+        let tx = self.tx.as_ref().ok_or_else(|| self.gone())?;
+        tx.send(entry).map_err(|_| self.gone())
+    }
+
+    /// Queues a message if there is room; otherwise drops it, counts the drop
+    /// and returns `Ok(false)`. The live loop uses this so it never waits on disk.
+    pub fn try_write(&self, entry: LogEntry) -> Result<bool, LogError> {
+        self.refuse_if_failed()?;
+        let tx = self.tx.as_ref().ok_or_else(|| self.gone())?;
+        match tx.try_send(entry) {
+            Ok(()) => Ok(true),
+            Err(TrySendError::Full(_)) => {
+                self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+                Ok(false)
+            }
+            Err(TrySendError::Disconnected(_)) => Err(self.gone()),
+        }
+    }
+
+    /// Messages dropped so far by `try_write`.
+    pub fn dropped(&self) -> u64 {
+        self.shared.dropped.load(Ordering::Relaxed)
+    }
+
+    fn gone(&self) -> LogError {
+        let reason = self
+            .shared
+            .failure
+            .lock()
+            .ok()
+            .and_then(|f| f.clone())
+            .unwrap_or_else(|| "the writer thread stopped".into());
+        LogError::WriterFailed { path: self.path.clone(), reason }
+    }
+
+    /// Writes everything queued, the summary and the footer, and closes the file.
+    pub fn finish(mut self) -> Result<WriteReport, LogError> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<WriteReport, LogError> {
+        drop(self.tx.take());
+        let thread = self.thread.take().ok_or_else(|| self.gone())?;
+        let mut report = thread.join().map_err(|_| LogError::WriterFailed {
+            path: self.path.clone(),
+            reason: "the writer thread panicked".into(),
+        })??;
+        report.dropped = self.dropped();
+        Ok(report)
+    }
+}
+
+impl Drop for LogWriter {
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            // Closing here keeps what was recorded; the error has no one to go to.
+            let _ = self.close();
+        }
+    }
+}
+
+struct WriterState {
+    path: String,
+    mcap: mcap::Writer<BufWriter<File>>,
+    channels: BTreeMap<(Family, Option<u8>), (u16, String)>,
+    sequences: BTreeMap<u16, u32>,
+    buf: Vec<u8>,
+    report: WriteReport,
+    chunk_open_since: Option<TimeNs>,
+    flush_interval: TimeNs,
+}
+
+impl WriterState {
+    fn mcap_err(&self, source: mcap::McapError) -> LogError {
+        LogError::Mcap { path: self.path.clone(), source }
+    }
+
+    fn channel_for(&mut self, family: Family, camera_id: Option<u8>) -> Result<(u16, String), LogError> {
+        if let Some(found) = self.channels.get(&(family, camera_id)) {
+            return Ok(found.clone());
+        }
+        let def = schema_def(family);
+        let schema_id = self
+            .mcap
+            .add_schema(family.schema_name(), def.schema_encoding, &def.schema_data)
+            .map_err(|e| self.mcap_err(e))?;
+        let topic = match (family, camera_id) {
+            (Family::CameraFrame, Some(id)) => format!("/camera/{id}/image"),
+            (Family::Detections, Some(id)) => format!("/camera/{id}/detections"),
+            _ => fixed_topic(family).to_owned(),
+        };
+        let channel_id = self
+            .mcap
+            .add_channel(schema_id, &topic, def.message_encoding, &channel_metadata(family, camera_id))
+            .map_err(|e| self.mcap_err(e))?;
+        self.channels.insert((family, camera_id), (channel_id, topic.clone()));
+        Ok((channel_id, topic))
+    }
+
+    fn write(&mut self, entry: LogEntry) -> Result<(), LogError> {
+        let family = entry.message.family();
+        let (channel_id, topic) = self.channel_for(family, entry.message.camera_id())?;
+        debug_assert_eq!(topic, topic_of(&entry.message));
+        let sequence = match &entry.message {
+            Message::CameraFrame(f) => f.frame_seq,
+            _ => {
+                let next = self.sequences.entry(channel_id).or_insert(0);
+                *next = next.wrapping_add(1);
+                *next
+            }
+        };
+        if let Message::CameraFrame(f) = &entry.message {
+            self.report.frame_bytes += f.data.len() as u64;
+        }
+        self.buf.clear();
+        codec::encode(entry.message, &mut self.buf).map_err(|reason| LogError::Decode {
+            path: self.path.clone(),
+            topic: topic.clone(),
+            log_time_ns: entry.receive_ns.as_mcap_ns(),
+            offset: 0,
+            reason: format!("cannot encode: {reason}"),
+        })?;
+        let header = MessageHeader {
+            channel_id,
+            sequence,
+            log_time: entry.receive_ns.as_mcap_ns(),
+            publish_time: entry.capture_ns.as_mcap_ns(),
+        };
+        self.mcap.write_to_known_channel(&header, &self.buf).map_err(|e| self.mcap_err(e))?;
+        self.report.payload_bytes += self.buf.len() as u64;
+        *self.report.messages_by_topic.entry(topic).or_insert(0) += 1;
+
+        let since = *self.chunk_open_since.get_or_insert(entry.receive_ns);
+        if entry.receive_ns - since >= self.flush_interval {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), LogError> {
+        self.chunk_open_since = None;
+        self.mcap.flush().map_err(|e| self.mcap_err(e))
+    }
+
+    fn run(mut self, rx: Receiver<LogEntry>, idle: Duration, shared: &Shared) -> Result<WriteReport, LogError> {
+        let cpu_start = thread_cpu_ns();
+        let mut first_error: Option<LogError> = None;
+        loop {
+            let entry = match rx.recv_timeout(idle) {
+                Ok(entry) => entry,
+                Err(RecvTimeoutError::Timeout) => {
+                    if first_error.is_none()
+                        && self.chunk_open_since.is_some()
+                        && let Err(e) = self.flush()
+                    {
+                        fail(shared, &e);
+                        first_error = Some(e);
+                    }
+                    continue;
+                }
+                Err(RecvTimeoutError::Disconnected) => break,
+            };
+            if first_error.is_some() {
+                // Keep draining so producers never block on a dead writer.
+                continue;
+            }
+            if let Err(e) = self.write(entry) {
+                fail(shared, &e);
+                first_error = Some(e);
+            }
+        }
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+        self.mcap.finish().map_err(|e| self.mcap_err(e))?;
+        let mut report = std::mem::take(&mut self.report);
+        let file = self.mcap.into_inner();
+        let file = file.into_inner().map_err(|e| LogError::io(&self.path, "flush", e.into_error()))?;
+        file.sync_data().map_err(|e| LogError::io(&self.path, "sync", e))?;
+        report.file_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        report.writer_cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
+        Ok(report)
+    }
+}
+
+fn fail(shared: &Shared, e: &LogError) {
+    if let Ok(mut f) = shared.failure.lock() {
+        f.get_or_insert_with(|| e.to_string());
+    }
+    shared.failed.store(true, Ordering::Release);
+}
+
+/// CPU time of the calling thread, from `/proc/thread-self/schedstat` (Linux).
+pub fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
