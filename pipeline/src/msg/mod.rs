@@ -284,6 +284,28 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        /// Regression: serde_json without `float_roundtrip` misread some f64 by one ulp,
+        /// which would make a replayed log differ from its recording.
+        #[test]
+        fn floats_survive_json_exactly(x in proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL | proptest::num::f64::ZERO) {
+            let m = Message::Commands(RobotCommands {
+                now_ns: crate::TimeNs(1),
+                commands: vec![RobotCommand {
+                    robot_id: 1,
+                    forward_mm_per_s: x,
+                    left_mm_per_s: -x,
+                    omega_rad_per_s: x / 3.0,
+                    kick_mm_per_s: 0.0,
+                    dribble: true,
+                    path: vec![Point2Mm { x_mm: x, y_mm: x * 1e-7 }],
+                }],
+            });
+            let back = Message::from_json(Family::Commands, &m.to_json().unwrap()).unwrap();
+            proptest::prop_assert_eq!(back, m);
+        }
+    }
+
     #[test]
     fn frames_refuse_json() {
         let frame = Message::CameraFrame(CameraFrame::black(0, 0, crate::TimeNs::ZERO, 2, 2));
