@@ -1,1 +1,365 @@
-fn main(){}
+//! The `wingers` command line: parses arguments and dispatches to the
+//! libraries, which do the work and format the results.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use pipeline::TimeNs;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// wingers: a RoboCup Small Size League team that records, replays and checks every match.
+#[derive(Parser)]
+#[command(version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect, repair and export match logs (MCAP files).
+    #[command(subcommand)]
+    Log(LogCommand),
+    /// Measure a part of wingers on this machine.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum LogCommand {
+    /// Topics, schemas, message counts and rates, duration, size, compression and damage.
+    Info {
+        /// The log.
+        log: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rewrite a truncated or damaged log into a complete, indexed one, keeping every intact chunk.
+    Recover {
+        /// The damaged log.
+        input: PathBuf,
+        /// Where to write the repaired log (must differ from the input).
+        output: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write one topic as JSON lines or CSV (for example `/world` positions, one row per robot).
+    Export {
+        /// The log.
+        log: PathBuf,
+        /// The topic, for example `/world` or `/camera/0/detections`.
+        #[arg(long)]
+        topic: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Jsonl)]
+        format: Format,
+        /// Write here instead of standard output.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// CSV: the list field that becomes one row per element (default `robots`).
+        #[arg(long)]
+        rows: Option<String>,
+        /// Only messages from this log time on (for example `12.5s`).
+        #[arg(long, value_parser = parse_time)]
+        from: Option<TimeNs>,
+        /// Only messages before this log time.
+        #[arg(long, value_parser = parse_time)]
+        to: Option<TimeNs>,
+    },
+    /// Write a synthetic match-rate stream (every topic, rendered-looking frames) to a log.
+    Sample {
+        /// The log to write.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Length of the stream (for example `2s`, `500ms`, `1h`).
+        #[arg(long, value_parser = parse_time, default_value = "1s")]
+        duration: TimeNs,
+        /// Frame width in pixels.
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        /// Frame height in pixels.
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+        /// Cameras.
+        #[arg(long, default_value_t = 2)]
+        cameras: u8,
+        /// Seed of the synthetic noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Pace the stream to the wall clock instead of writing as fast as possible.
+        #[arg(long)]
+        realtime: bool,
+        /// Also write a JSON manifest of what was written (counts, first and last message per topic).
+        #[arg(long)]
+        manifest: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Throughput of the log writer against the bare mcap writer and a plain file.
+    Recorder {
+        /// Seconds of match per run.
+        #[arg(long, default_value_t = 4)]
+        seconds: u32,
+        /// Runs of each writer (medians are reported).
+        #[arg(long, default_value_t = 5)]
+        repetitions: u32,
+        /// zstd level (negative levels trade ratio for speed).
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+        zstd_level: i32,
+        /// Threads compressing chunks (zstd threads for the bare mcap writer).
+        #[arg(long, default_value_t = 2)]
+        compression_threads: usize,
+        /// Target uncompressed chunk size in KiB.
+        #[arg(long, default_value_t = 1024)]
+        chunk_kib: u64,
+        /// Directory for the files written (default: the system temporary directory).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Jsonl,
+    Csv,
+}
+
+/// Parses `1.5s`, `250ms`, `2m`, `1h` or plain seconds.
+fn parse_time(text: &str) -> Result<TimeNs, String> {
+    let t = text.trim();
+    let (number, scale) = if let Some(n) = t.strip_suffix("ms") {
+        (n, 1e6)
+    } else if let Some(n) = t.strip_suffix("us") {
+        (n, 1e3)
+    } else if let Some(n) = t.strip_suffix("ns") {
+        (n, 1.0)
+    } else if let Some(n) = t.strip_suffix('s') {
+        (n, 1e9)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 60e9)
+    } else if let Some(n) = t.strip_suffix('h') {
+        (n, 3600e9)
+    } else {
+        (t, 1e9)
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a time; write it like 2s, 250ms, 1.5m or 1h"))?;
+    if !value.is_finite() || value < 0.0 {
+        return Err(format!("{text:?} must be a non-negative time"));
+    }
+    Ok(TimeNs((value * scale).round() as i64))
+}
+
+fn progress(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {percent}% {elapsed}/{eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_owned());
+    bar
+}
+
+fn meta(seed: u64) -> recorder::LogMeta {
+    let mut meta = recorder::LogMeta::new(env!("CARGO_PKG_VERSION"), env!("WINGERS_GIT_COMMIT"), seed);
+    meta.extra.insert("command".into(), std::env::args().collect::<Vec<_>>().join(" "));
+    meta
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Log(LogCommand::Info { log, json }) => {
+            let bar = progress(0, "reading");
+            let info = analyzer::log_info(&log, |done, total| {
+                bar.set_length(total);
+                bar.set_position(done);
+            })?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print!("{info}");
+            }
+        }
+        Command::Log(LogCommand::Recover { input, output, json }) => {
+            let bar = progress(0, "recovering");
+            let report = recorder::recover(&input, &output, |done, total| {
+                bar.set_length(total);
+                bar.set_position(done);
+            })?;
+            bar.finish_and_clear();
+            for w in &report.warnings {
+                eprintln!("warning: {w}");
+            }
+            if json {
+                let value = serde_json::json!({
+                    "output": output.display().to_string(),
+                    "messages_kept": report.messages(),
+                    "messages_by_topic": report.messages_by_topic,
+                    "chunks_kept": report.blocks_kept,
+                    "chunks_lost": report.blocks_lost,
+                    "cut_at_byte": report.cut_at.as_ref().map(|c| c.0),
+                    "cut_reason": report.cut_at.as_ref().map(|c| c.1.clone()),
+                    "bytes_lost": report.bytes_lost,
+                    "last_log_time_ns": report.last_log_time_ns,
+                    "warnings": report.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+                });
+                println!("{}", serde_json::to_string_pretty(&value)?);
+            } else {
+                println!(
+                    "{}: kept {} messages in {} chunks; {} corrupt chunks left out",
+                    output.display(),
+                    report.messages(),
+                    report.blocks_kept,
+                    report.blocks_lost
+                );
+                match &report.cut_at {
+                    Some((at, why)) => println!("input cut at byte {at} ({why}); {} bytes after it dropped", report.bytes_lost),
+                    None => println!("input was complete up to its footer"),
+                }
+                if let Some(t) = report.last_log_time_ns {
+                    println!("last message kept at log time {}", TimeNs::from_mcap_ns(t));
+                }
+            }
+        }
+        Command::Log(LogCommand::Export { log, topic, format, out, rows, from, to }) => {
+            let options = analyzer::ExportOptions { start_ns: from, end_ns: to, rows_field: rows };
+            let format = match format {
+                Format::Jsonl => analyzer::ExportFormat::Jsonl,
+                Format::Csv => analyzer::ExportFormat::Csv,
+            };
+            let report = match &out {
+                Some(path) => {
+                    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+                    let mut w = std::io::BufWriter::new(file);
+                    analyzer::export(&log, &topic, format, &options, &mut w)?
+                }
+                None => {
+                    let stdout = std::io::stdout();
+                    let mut w = std::io::BufWriter::new(stdout.lock());
+                    analyzer::export(&log, &topic, format, &options, &mut w)?
+                }
+            };
+            for w in &report.warnings {
+                eprintln!("warning: {w}");
+            }
+            eprintln!("exported {} messages of {topic} as {} rows", report.messages, report.rows);
+        }
+        Command::Log(LogCommand::Sample { out, duration, width, height, cameras, seed, realtime, manifest }) => {
+            if width == 0 || height == 0 || cameras == 0 {
+                bail!("--width, --height and --cameras must be at least 1");
+            }
+            let spec = recorder::sample::SampleSpec {
+                cameras,
+                width_px: width,
+                height_px: height,
+                duration: Some(duration),
+                seed,
+                ..Default::default()
+            };
+            let writer = recorder::LogWriter::create(&out, &meta(seed), recorder::WriterOptions::default())?;
+            let mut manifest_acc = manifest.as_ref().map(|_| recorder::sample::Manifest::default());
+            let bar = progress(duration.0.max(0) as u64 / 1_000_000, "writing");
+            let start = std::time::Instant::now();
+            for entry in recorder::sample::SampleStream::new(spec) {
+                if realtime {
+                    let due = std::time::Duration::from_nanos(entry.receive_ns.as_mcap_ns());
+                    if let Some(wait) = due.checked_sub(start.elapsed()) {
+                        std::thread::sleep(wait);
+                    }
+                }
+                bar.set_position(entry.receive_ns.0.max(0) as u64 / 1_000_000);
+                if let Some(m) = manifest_acc.as_mut() {
+                    m.add(&entry);
+                }
+                writer.write(entry)?;
+            }
+            let report = writer.finish()?;
+            bar.finish_and_clear();
+            if let (Some(path), Some(m)) = (&manifest, manifest_acc) {
+                std::fs::write(path, serde_json::to_vec_pretty(&m)?)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            println!(
+                "{}: {} messages ({} camera frames, {:.1} MB of pixels), {:.2} MB on disk",
+                out.display(),
+                report.messages(),
+                report.messages_by_topic.iter().filter(|(t, _)| t.ends_with("/image")).map(|(_, n)| n).sum::<u64>(),
+                report.frame_bytes as f64 / 1e6,
+                report.file_bytes as f64 / 1e6
+            );
+        }
+        Command::Bench(BenchCommand::Recorder { seconds, repetitions, zstd_level, compression_threads, chunk_kib, dir, json }) => {
+            if seconds == 0 || repetitions == 0 {
+                bail!("--seconds and --repetitions must be at least 1");
+            }
+            let dir = dir.unwrap_or_else(std::env::temp_dir);
+            let spec = recorder::bench::RecorderBenchSpec {
+                seconds,
+                repetitions,
+                writer: recorder::WriterOptions {
+                    zstd_level,
+                    compression_workers: compression_threads,
+                    chunk_bytes: chunk_kib << 10,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let bar = progress(u64::from(repetitions) * 3, "benchmarking");
+            let report = recorder::bench::bench_recorder(&spec, &dir, |done, total| {
+                bar.set_length(total);
+                bar.set_position(done);
+            })?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{report}");
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn times_parse_in_every_unit() {
+        assert_eq!(parse_time("2s"), Ok(TimeNs::from_secs(2)));
+        assert_eq!(parse_time("250ms"), Ok(TimeNs::from_millis(250)));
+        assert_eq!(parse_time("1.5m"), Ok(TimeNs::from_secs(90)));
+        assert_eq!(parse_time("1h"), Ok(TimeNs::from_secs(3600)));
+        assert_eq!(parse_time("3"), Ok(TimeNs::from_secs(3)));
+        assert!(parse_time("soon").unwrap_err().contains("like 2s"));
+        assert!(parse_time("-1s").is_err());
+    }
+
+    #[test]
+    fn command_line_is_well_formed() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+}

@@ -29,6 +29,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bench;
 mod error;
 mod log;
 pub mod sample;

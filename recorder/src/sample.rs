@@ -375,6 +375,73 @@ impl Iterator for SampleStream {
     }
 }
 
+/// What a sample run wrote, for checking a log with another reader: per
+/// topic the count and the first and last message, as the log stores them
+/// (frames as their shape, time stamps, first pixel bytes and byte sum).
+#[derive(Debug, Default, serde::Serialize)]
+pub struct Manifest {
+    /// Per topic, sorted.
+    pub topics: std::collections::BTreeMap<String, ManifestTopic>,
+}
+
+/// One topic of a [`Manifest`].
+#[derive(Debug, serde::Serialize)]
+pub struct ManifestTopic {
+    /// Schema name.
+    pub schema: String,
+    /// Messages written.
+    pub count: u64,
+    /// The first message.
+    pub first: serde_json::Value,
+    /// The last message.
+    pub last: serde_json::Value,
+}
+
+impl Manifest {
+    /// Notes one entry about to be written.
+    pub fn add(&mut self, entry: &LogEntry) {
+        let value = serde_json::json!({
+            "log_time": entry.receive_ns.0,
+            "publish_time": entry.capture_ns.0,
+            "message": match &entry.message {
+                Message::CameraFrame(f) => serde_json::json!({
+                    "camera_id": f.camera_id,
+                    "sequence": f.frame_seq,
+                    "width": f.width_px,
+                    "height": f.height_px,
+                    "encoding": f.pixel_format.name(),
+                    "step": f.row_bytes(),
+                    "first_bytes": f.data.iter().take(16).copied().collect::<Vec<u8>>(),
+                    "byte_sum": f.data.iter().map(|&b| u64::from(b)).sum::<u64>(),
+                }),
+                other => other
+                    .to_json()
+                    .ok()
+                    .and_then(|j| serde_json::from_slice(&j).ok())
+                    .unwrap_or(serde_json::Value::Null),
+            },
+        });
+        let topic = crate::topics::topic_of(&entry.message);
+        match self.topics.get_mut(&topic) {
+            Some(t) => {
+                t.count += 1;
+                t.last = value;
+            }
+            None => {
+                self.topics.insert(
+                    topic,
+                    ManifestTopic {
+                        schema: entry.message.family().schema_name().to_owned(),
+                        count: 1,
+                        first: value.clone(),
+                        last: value,
+                    },
+                );
+            }
+        }
+    }
+}
+
 fn robot_poses(spec: &SampleSpec, t: TimeNs) -> Vec<(Team, u8, f64, f64, f64)> {
     let s = t.as_secs_f64();
     let mut poses = Vec::new();

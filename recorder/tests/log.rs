@@ -280,3 +280,52 @@ fn scan_marks_complete_files() {
     assert_eq!(reader.index().end, ScanEnd::Complete);
     assert_eq!(reader.index().valid_len, reader.index().file_len);
 }
+
+/// The chunked writer is our own; the `mcap` crate's reader must agree with it.
+#[test]
+fn the_mcap_crate_reads_our_files_with_their_index() {
+    let (_dir, path) = tmp();
+    let written: Vec<LogEntry> = SampleStream::new(small_spec(1000)).collect();
+    write_log(&path, written.clone(), WriterOptions { chunk_bytes: 32 << 10, ..Default::default() });
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let stats = summary.stats.clone().unwrap();
+    assert_eq!(stats.message_count, written.len() as u64);
+    assert_eq!(stats.chunk_count as usize, summary.chunk_indexes.len());
+    let topics: BTreeSet<&str> = summary.channels.values().map(|c| c.topic.as_str()).collect();
+    assert!(topics.contains("/camera/1/image") && topics.contains("/radio/tx"), "{topics:?}");
+    // Every chunk through its index, every message through its message index.
+    let mut via_index = 0;
+    for chunk in &summary.chunk_indexes {
+        if chunk.message_index_offsets.is_empty() {
+            // The opening chunk holds only schemas and channels.
+            assert_eq!(chunk.chunk_start_offset, summary.chunk_indexes[0].chunk_start_offset);
+            continue;
+        }
+        let indexes = summary.read_message_indexes(&bytes, chunk).unwrap_or_else(|e| panic!("{chunk:?}: {e}"));
+        for entries in indexes.values() {
+            for entry in entries {
+                let m = summary.seek_message(&bytes, chunk, entry).unwrap_or_else(|e| {
+                    panic!("chunk at {} len {}, entry {:?}: {e}", chunk.chunk_start_offset, chunk.chunk_length, entry)
+                });
+                assert_eq!(m.log_time, entry.log_time);
+                via_index += 1;
+            }
+        }
+    }
+    assert_eq!(via_index, written.len());
+    let streamed = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).count();
+    assert_eq!(streamed, written.len());
+    let meta = summary.metadata_indexes.iter().find(|m| m.name == "wingers").expect("metadata index");
+    let record = mcap::read::metadata(&bytes, meta).unwrap();
+    assert_eq!(record.metadata["seed"], "5");
+}
+
+#[test]
+fn same_input_gives_the_same_file_bytes() {
+    let (dir, path) = tmp();
+    let other = dir.path().join("again.mcap");
+    write_log(&path, SampleStream::new(small_spec(500)), WriterOptions { chunk_bytes: 8 << 10, ..Default::default() });
+    write_log(&other, SampleStream::new(small_spec(500)), WriterOptions { chunk_bytes: 8 << 10, ..Default::default() });
+    assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(&other).unwrap(), "parallel compression keeps chunk order");
+}

@@ -2,6 +2,7 @@
 
 mod block;
 mod codec;
+mod mcap_out;
 pub mod meta;
 mod reader;
 mod recover;

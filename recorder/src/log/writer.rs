@@ -1,25 +1,31 @@
 //! The log writer: MCAP with zstd chunks, on its own thread behind a bounded queue.
 //!
 //! Producers hand over whole messages (a frame's pixel buffer is moved, not
-//! copied); the writer thread encodes them, adds channels as topics first
-//! appear, and closes a chunk at least every `flush_interval` of log time so
-//! that a crash loses at most that much. After a failure it refuses writes.
+//! copied); the writer thread encodes them straight into the open chunk,
+//! adds channels as topics first appear, and seals a chunk at least every
+//! `flush_interval` of log time so that a crash loses at most that much.
+//! Sealed chunks are compressed in parallel (see `mcap_out`). After a
+//! failure it refuses writes.
 
 use super::codec;
 use super::meta::{LogMeta, METADATA_NAME};
 use super::topics::{channel_metadata, fixed_topic, schema_def, topic_of};
 use crate::LogError;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
-use mcap::records::{MessageHeader, Metadata};
+use super::mcap_out::{ChunkOptions, ChunkedWriter};
 use pipeline::{Family, Message, TimeNs};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
+
+/// The MCAP header profile of wingers logs.
+pub const PROFILE: &str = "wingers";
+/// The MCAP header library of wingers logs.
+pub const LIBRARY: &str = concat!("wingers-recorder ", env!("CARGO_PKG_VERSION"));
 
 /// One message with the two times the log keeps for it.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,16 +50,18 @@ impl LogEntry {
 pub struct WriterOptions {
     /// Target uncompressed chunk size.
     pub chunk_bytes: u64,
-    /// zstd level (1 is fastest; frames dominate and barely gain from more).
-    pub zstd_level: u32,
-    /// zstd worker threads; 0 compresses on the writer thread itself.
-    pub zstd_threads: u32,
+    /// zstd level (1 is the fastest positive level; frames barely gain from more).
+    pub zstd_level: i32,
+    /// Threads compressing sealed chunks in parallel.
+    pub compression_workers: usize,
     /// Messages the queue holds before `write` blocks and `try_write` drops.
     pub queue_depth: usize,
     /// Longest log time a chunk stays open, which bounds what a crash loses.
     pub flush_interval: TimeNs,
     /// Longest wall time a chunk stays open while no message arrives.
     pub idle_flush: Duration,
+    /// fsync the file on finish (benchmarks turn it off to measure the writer, not the disk).
+    pub sync_on_finish: bool,
 }
 
 impl Default for WriterOptions {
@@ -61,23 +69,26 @@ impl Default for WriterOptions {
         WriterOptions {
             chunk_bytes: 1 << 20,
             zstd_level: 1,
-            zstd_threads: 0,
+            compression_workers: 2,
             queue_depth: 256,
             flush_interval: TimeNs::from_millis(250),
             idle_flush: Duration::from_millis(250),
+            sync_on_finish: true,
         }
     }
 }
 
 impl WriterOptions {
-    /// The `mcap` options these settings stand for (the bare-writer baseline uses them too).
+    /// The `mcap` crate's options for the same settings: `recover` and the
+    /// bare-writer baseline use them (zstd workers as zstd's own threads).
     pub fn mcap_options(&self) -> mcap::WriteOptions {
         mcap::WriteOptions::new()
-            .profile("wingers")
-            .library(concat!("wingers-recorder ", env!("CARGO_PKG_VERSION")))
+            .profile(PROFILE)
+            .library(LIBRARY)
             .compression(Some(mcap::Compression::Zstd))
-            .compression_level(self.zstd_level)
-            .compression_threads(self.zstd_threads)
+            // mcap takes the level as u32 and hands it to zstd as i32.
+            .compression_level(self.zstd_level as u32)
+            .compression_threads(self.compression_workers as u32)
             .chunk_size(Some(self.chunk_bytes))
     }
 }
@@ -97,6 +108,8 @@ pub struct WriteReport {
     pub file_bytes: u64,
     /// CPU time the writer thread used (Linux; 0 elsewhere).
     pub writer_cpu_ns: u64,
+    /// CPU time the compression and file threads used (Linux; 0 elsewhere).
+    pub helper_cpu_ns: u64,
 }
 
 impl WriteReport {
@@ -128,19 +141,24 @@ impl LogWriter {
         let path_buf: PathBuf = path.as_ref().to_owned();
         let name = path_buf.display().to_string();
         let file = File::create(&path_buf).map_err(|e| LogError::io(&name, "create", e))?;
-        let mcap_err = |source| LogError::Mcap { path: name.clone(), source };
-        let mut mcap = options.mcap_options().create(BufWriter::with_capacity(4 << 20, file)).map_err(mcap_err)?;
-        mcap.write_metadata(&Metadata { name: METADATA_NAME.into(), metadata: meta.to_map() })
-            .map_err(mcap_err)?;
+        let chunk_options = ChunkOptions {
+            chunk_bytes: options.chunk_bytes,
+            zstd_level: options.zstd_level,
+            workers: options.compression_workers,
+            profile: PROFILE.into(),
+            library: LIBRARY.into(),
+        };
+        let mut mcap = ChunkedWriter::create(file, &name, chunk_options)?;
+        mcap.write_metadata(METADATA_NAME, &meta.to_map())?;
         let mut state = WriterState {
             path: name.clone(),
             mcap,
             channels: BTreeMap::new(),
             sequences: BTreeMap::new(),
-            buf: Vec::new(),
             report: WriteReport::default(),
             chunk_open_since: None,
             flush_interval: options.flush_interval,
+            sync_on_finish: options.sync_on_finish,
         };
         // Fixed topics first, in a chunk of their own that sorts first, so a
         // reader of a truncated file knows every channel before any message.
@@ -149,7 +167,7 @@ impl LogWriter {
                 state.channel_for(family, None)?;
             }
         }
-        state.mcap.flush().map_err(mcap_err)?;
+        state.mcap.seal()?;
 
         let shared = Arc::new(Shared {
             failure: Mutex::new(None),
@@ -245,38 +263,29 @@ impl Drop for LogWriter {
 
 struct WriterState {
     path: String,
-    mcap: mcap::Writer<BufWriter<File>>,
+    mcap: ChunkedWriter,
     channels: BTreeMap<(Family, Option<u8>), (u16, String)>,
     sequences: BTreeMap<u16, u32>,
-    buf: Vec<u8>,
     report: WriteReport,
     chunk_open_since: Option<TimeNs>,
     flush_interval: TimeNs,
+    sync_on_finish: bool,
 }
 
 impl WriterState {
-    fn mcap_err(&self, source: mcap::McapError) -> LogError {
-        LogError::Mcap { path: self.path.clone(), source }
-    }
-
     fn channel_for(&mut self, family: Family, camera_id: Option<u8>) -> Result<(u16, String), LogError> {
         if let Some(found) = self.channels.get(&(family, camera_id)) {
             return Ok(found.clone());
         }
         let def = schema_def(family);
-        let schema_id = self
-            .mcap
-            .add_schema(family.schema_name(), def.schema_encoding, &def.schema_data)
-            .map_err(|e| self.mcap_err(e))?;
+        let schema_id = self.mcap.add_schema(family.schema_name(), def.schema_encoding, &def.schema_data);
         let topic = match (family, camera_id) {
             (Family::CameraFrame, Some(id)) => format!("/camera/{id}/image"),
             (Family::Detections, Some(id)) => format!("/camera/{id}/detections"),
             _ => fixed_topic(family).to_owned(),
         };
-        let channel_id = self
-            .mcap
-            .add_channel(schema_id, &topic, def.message_encoding, &channel_metadata(family, camera_id))
-            .map_err(|e| self.mcap_err(e))?;
+        let channel_id =
+            self.mcap.add_channel(schema_id, &topic, def.message_encoding, &channel_metadata(family, camera_id));
         self.channels.insert((family, camera_id), (channel_id, topic.clone()));
         Ok((channel_id, topic))
     }
@@ -296,22 +305,20 @@ impl WriterState {
         if let Message::CameraFrame(f) = &entry.message {
             self.report.frame_bytes += f.data.len() as u64;
         }
-        self.buf.clear();
-        codec::encode(entry.message, &mut self.buf).map_err(|reason| LogError::Decode {
+        let log_time = entry.receive_ns.as_mcap_ns();
+        let publish_time = entry.capture_ns.as_mcap_ns();
+        let message = entry.message;
+        let written = self
+            .mcap
+            .write_message(channel_id, sequence, log_time, publish_time, |buf| codec::encode(message, buf))?;
+        let payload_len = written.map_err(|reason| LogError::Decode {
             path: self.path.clone(),
             topic: topic.clone(),
-            log_time_ns: entry.receive_ns.as_mcap_ns(),
+            log_time_ns: log_time,
             offset: 0,
             reason: format!("cannot encode: {reason}"),
         })?;
-        let header = MessageHeader {
-            channel_id,
-            sequence,
-            log_time: entry.receive_ns.as_mcap_ns(),
-            publish_time: entry.capture_ns.as_mcap_ns(),
-        };
-        self.mcap.write_to_known_channel(&header, &self.buf).map_err(|e| self.mcap_err(e))?;
-        self.report.payload_bytes += self.buf.len() as u64;
+        self.report.payload_bytes += payload_len;
         *self.report.messages_by_topic.entry(topic).or_insert(0) += 1;
 
         let since = *self.chunk_open_since.get_or_insert(entry.receive_ns);
@@ -323,7 +330,7 @@ impl WriterState {
 
     fn flush(&mut self) -> Result<(), LogError> {
         self.chunk_open_since = None;
-        self.mcap.flush().map_err(|e| self.mcap_err(e))
+        self.mcap.seal()
     }
 
     fn run(mut self, rx: Receiver<LogEntry>, idle: Duration, shared: &Shared) -> Result<WriteReport, LogError> {
@@ -356,12 +363,13 @@ impl WriterState {
         if let Some(e) = first_error {
             return Err(e);
         }
-        self.mcap.finish().map_err(|e| self.mcap_err(e))?;
         let mut report = std::mem::take(&mut self.report);
-        let file = self.mcap.into_inner();
-        let file = file.into_inner().map_err(|e| LogError::io(&self.path, "flush", e.into_error()))?;
-        file.sync_data().map_err(|e| LogError::io(&self.path, "sync", e))?;
-        report.file_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        let (file, file_bytes, helper_cpu_ns) = self.mcap.finish()?;
+        report.helper_cpu_ns = helper_cpu_ns;
+        if self.sync_on_finish {
+            file.sync_data().map_err(|e| LogError::io(&self.path, "sync", e))?;
+        }
+        report.file_bytes = file_bytes;
         report.writer_cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
         Ok(report)
     }
