@@ -221,25 +221,22 @@ fn scalar(v: &Value) -> String {
 fn csv_rows(value: &Value, rows_field: Option<&str>) -> Vec<Vec<(String, String)>> {
     let empty = Map::new();
     let obj = value.as_object().unwrap_or(&empty);
-    let mut base = Vec::new();
-    let mut elements: Option<&Vec<Value>> = None;
-    for (k, v) in obj {
-        if Some(k.as_str()) == rows_field && v.is_array() {
-            elements = v.as_array();
-        } else {
-            flatten(k, v, &mut base);
+    let elements = rows_field.and_then(|f| obj.get(f)).and_then(Value::as_array).filter(|a| !a.is_empty());
+    let one_row = |element: Option<&Value>| {
+        // Columns keep the message's field order, the row's fields where the list was.
+        let mut row = Vec::new();
+        for (k, v) in obj {
+            match element {
+                Some(item) if Some(k.as_str()) == rows_field => flatten(k, item, &mut row),
+                _ if Some(k.as_str()) == rows_field && v.is_array() => {}
+                _ => flatten(k, v, &mut row),
+            }
         }
-    }
-    match (elements, rows_field) {
-        (Some(items), Some(field)) if !items.is_empty() => items
-            .iter()
-            .map(|item| {
-                let mut row = base.clone();
-                flatten(field, item, &mut row);
-                row
-            })
-            .collect(),
-        _ => vec![base],
+        row
+    };
+    match elements {
+        Some(items) => items.iter().map(|item| one_row(Some(item))).collect(),
+        None => vec![one_row(None)],
     }
 }
 

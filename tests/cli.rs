@@ -1,0 +1,161 @@
+//! The real `wingers` binary, end to end: what unit tests cannot show —
+//! argument parsing, exit codes, the messages a user sees for bad input,
+//! and a writer process killed with SIGKILL mid-stream whose log is then
+//! read and recovered by separate processes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn wingers(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wingers")).args(args).output().expect("the wingers binary runs")
+}
+
+fn text(out: &[u8]) -> String {
+    String::from_utf8_lossy(out).into_owned()
+}
+
+#[track_caller]
+fn ok(args: &[&str]) -> String {
+    let out = wingers(args);
+    assert!(out.status.success(), "wingers {args:?} failed:\n{}{}", text(&out.stdout), text(&out.stderr));
+    text(&out.stdout)
+}
+
+#[track_caller]
+fn fails(args: &[&str]) -> String {
+    let out = wingers(args);
+    assert!(!out.status.success(), "wingers {args:?} should fail:\n{}", text(&out.stdout));
+    let err = text(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+fn sample(dir: &Path, name: &str, duration: &str) -> PathBuf {
+    let path = dir.join(name);
+    ok(&["log", "sample", "--out", path.to_str().unwrap(), "--duration", duration, "--width", "96", "--height", "72"]);
+    path
+}
+
+#[test]
+fn info_lists_every_topic_with_rates() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = sample(dir.path(), "s.mcap", "2s");
+    let table = ok(&["log", "info", log.to_str().unwrap()]);
+    for topic in ["/camera/0/image", "/camera/1/detections", "/tick", "/world", "/ai/decision", "/radio/tx", "/timing"] {
+        assert!(table.contains(topic), "{topic} missing from:\n{table}");
+    }
+    assert!(table.contains("complete") && table.contains("foxglove.RawImage (protobuf, protobuf)"), "{table}");
+    let json: serde_json::Value = serde_json::from_str(&ok(&["log", "info", log.to_str().unwrap(), "--json"])).unwrap();
+    let image = json["topics"].as_array().unwrap().iter().find(|t| t["topic"] == "/camera/0/image").unwrap();
+    assert_eq!(image["messages"], 121, "frames at 0, 1/60, ... 120/60 s");
+    assert!((image["rate_hz"].as_f64().unwrap() - 60.0).abs() < 0.1, "{image}");
+    assert!(json["compression_ratio"].as_f64().unwrap() > 1.2);
+    assert_eq!(json["seed"], 1);
+    assert!(json["latency"].as_array().unwrap().iter().any(|l| l["stage"] == "capture_to_radio"));
+}
+
+#[test]
+fn export_gives_readable_positions() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = sample(dir.path(), "s.mcap", "1s");
+    let csv_path = dir.path().join("world.csv");
+    ok(&["log", "export", log.to_str().unwrap(), "--topic", "/world", "--format", "csv", "--out", csv_path.to_str().unwrap()]);
+    let csv = std::fs::read_to_string(&csv_path).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("receive_ns,capture_ns,now_ns,robots.team,robots.robot_id,robots.x_mm"), "{header}");
+    // Ticks at 0, 33.3, ... 999.99 ms: 31 of them, ten robots each.
+    assert_eq!(csv.lines().count(), 1 + 31 * 10);
+    let jsonl = ok(&["log", "export", log.to_str().unwrap(), "--topic", "/camera/1/image", "--to", "100ms"]);
+    let first: serde_json::Value = serde_json::from_str(jsonl.lines().next().unwrap()).unwrap();
+    assert_eq!(first["message"]["width_px"], 96);
+    assert_eq!(first["message"]["data_bytes"], 96 * 72 * 3);
+    let err = fails(&["log", "export", log.to_str().unwrap(), "--topic", "/nope"]);
+    assert!(err.contains("no topic \"/nope\"") && err.contains("/world"), "{err}");
+}
+
+#[test]
+fn bad_input_gets_a_clear_error_and_a_failing_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.mcap");
+    let err = fails(&["log", "info", missing.to_str().unwrap()]);
+    assert!(err.contains("missing.mcap") && err.contains("cannot open"), "{err}");
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"{\"not\": \"a log\"}").unwrap();
+    let err = fails(&["log", "info", junk.to_str().unwrap()]);
+    assert!(err.contains("not an MCAP file"), "{err}");
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    assert!(fails(&["log", "info", empty.to_str().unwrap()]).contains("empty"));
+    let log = sample(dir.path(), "s.mcap", "1s");
+    assert!(fails(&["log", "recover", log.to_str().unwrap(), log.to_str().unwrap()]).contains("overwrite its input"));
+    assert!(fails(&["log", "sample", "--out", "x.mcap", "--duration", "soon"]).contains("like 2s"));
+}
+
+#[test]
+fn a_truncated_log_is_read_with_a_hint_and_recovered() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = sample(dir.path(), "s.mcap", "3s");
+    let bytes = std::fs::read(&log).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let info = ok(&["log", "info", cut.to_str().unwrap()]);
+    assert!(info.contains("truncated at byte") && info.contains("wingers log recover"), "{info}");
+    let fixed = dir.path().join("fixed.mcap");
+    let said = ok(&["log", "recover", cut.to_str().unwrap(), fixed.to_str().unwrap()]);
+    assert!(said.contains("kept") && said.contains("input cut at byte"), "{said}");
+    let info = ok(&["log", "info", fixed.to_str().unwrap(), "--json"]);
+    let info: serde_json::Value = serde_json::from_str(&info).unwrap();
+    assert_eq!(info["complete"], true);
+    assert!(info["warnings"].as_array().unwrap().is_empty());
+    assert!(info["duration_s"].as_f64().unwrap() > 1.5);
+}
+
+/// SIGKILL mid-stream: the reader yields every complete chunk and recover
+/// keeps everything older than a second before the kill.
+#[test]
+fn sigkill_mid_stream_loses_at_most_the_last_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("killed.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wingers"))
+        .args(["log", "sample", "--realtime", "--duration", "1h", "--width", "96", "--height", "72"])
+        .args(["--out", log.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !log.exists() {
+        assert!(Instant::now() < deadline, "the writer never created its log");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let started = Instant::now();
+    std::thread::sleep(Duration::from_millis(3000));
+    child.kill().unwrap(); // SIGKILL on Unix
+    let stream_s_at_kill = started.elapsed().as_secs_f64();
+    child.wait().unwrap();
+
+    let info: serde_json::Value =
+        serde_json::from_str(&ok(&["log", "info", log.to_str().unwrap(), "--json"])).unwrap();
+    assert_eq!(info["complete"], false);
+    let fixed = dir.path().join("fixed.mcap");
+    let said: serde_json::Value =
+        serde_json::from_str(&ok(&["log", "recover", log.to_str().unwrap(), fixed.to_str().unwrap(), "--json"])).unwrap();
+    let last_s = said["last_log_time_ns"].as_f64().unwrap() * 1e-9;
+    assert!(
+        last_s >= stream_s_at_kill - 1.0,
+        "recovered up to {last_s:.3} s of a stream killed at {stream_s_at_kill:.3} s"
+    );
+    assert_eq!(said["messages_kept"], info["messages"], "recover keeps what the reader reads");
+    let fixed_info: serde_json::Value =
+        serde_json::from_str(&ok(&["log", "info", fixed.to_str().unwrap(), "--json"])).unwrap();
+    assert_eq!(fixed_info["complete"], true);
+}
+
+#[test]
+fn help_describes_every_command() {
+    let help = ok(&["--help"]);
+    assert!(help.contains("log") && help.contains("bench"));
+    let log_help = ok(&["log", "--help"]);
+    for sub in ["info", "recover", "export", "sample"] {
+        assert!(log_help.contains(sub), "{log_help}");
+    }
+}
