@@ -150,10 +150,8 @@ fn parse_time(text: &str) -> Result<TimeNs, String> {
     } else {
         (t, 1e9)
     };
-    let value: f64 = number
-        .trim()
-        .parse()
-        .map_err(|_| format!("{text:?} is not a time; write it like 2s, 250ms, 1.5m or 1h"))?;
+    let value: f64 =
+        number.trim().parse().map_err(|_| format!("{text:?} is not a time; write it like 2s, 250ms, 1.5m or 1h"))?;
     if !value.is_finite() || value < 0.0 {
         return Err(format!("{text:?} must be a non-negative time"));
     }
@@ -235,7 +233,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     report.blocks_lost
                 );
                 match &report.cut_at {
-                    Some((at, why)) => println!("input cut at byte {at} ({why}); {} bytes after it dropped", report.bytes_lost),
+                    Some((at, why)) => {
+                        println!("input cut at byte {at} ({why}); {} bytes after it dropped", report.bytes_lost)
+                    }
                     None => println!("input was complete up to its footer"),
                 }
                 if let Some(t) = report.last_log_time_ns {
@@ -251,7 +251,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             };
             let report = match &out {
                 Some(path) => {
-                    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+                    let file =
+                        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
                     let mut w = std::io::BufWriter::new(file);
                     analyzer::export(&log, &topic, format, &options, &mut w)?
                 }
@@ -310,7 +311,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 report.file_bytes as f64 / 1e6
             );
         }
-        Command::Bench(BenchCommand::Recorder { seconds, repetitions, zstd_level, compression_threads, chunk_kib, dir, json }) => {
+        Command::Bench(BenchCommand::Recorder {
+            seconds,
+            repetitions,
+            zstd_level,
+            compression_threads,
+            chunk_kib,
+            dir,
+            json,
+        }) => {
             if seconds == 0 || repetitions == 0 {
                 bail!("--seconds and --repetitions must be at least 1");
             }

@@ -42,7 +42,8 @@ fn info_lists_every_topic_with_rates() {
     let dir = tempfile::tempdir().unwrap();
     let log = sample(dir.path(), "s.mcap", "2s");
     let table = ok(&["log", "info", log.to_str().unwrap()]);
-    for topic in ["/camera/0/image", "/camera/1/detections", "/tick", "/world", "/ai/decision", "/radio/tx", "/timing"] {
+    for topic in ["/camera/0/image", "/camera/1/detections", "/tick", "/world", "/ai/decision", "/radio/tx", "/timing"]
+    {
         assert!(table.contains(topic), "{topic} missing from:\n{table}");
     }
     assert!(table.contains("complete") && table.contains("foxglove.RawImage (protobuf, protobuf)"), "{table}");
@@ -60,7 +61,17 @@ fn export_gives_readable_positions() {
     let dir = tempfile::tempdir().unwrap();
     let log = sample(dir.path(), "s.mcap", "1s");
     let csv_path = dir.path().join("world.csv");
-    ok(&["log", "export", log.to_str().unwrap(), "--topic", "/world", "--format", "csv", "--out", csv_path.to_str().unwrap()]);
+    ok(&[
+        "log",
+        "export",
+        log.to_str().unwrap(),
+        "--topic",
+        "/world",
+        "--format",
+        "csv",
+        "--out",
+        csv_path.to_str().unwrap(),
+    ]);
     let csv = std::fs::read_to_string(&csv_path).unwrap();
     let header = csv.lines().next().unwrap();
     assert!(header.starts_with("receive_ns,capture_ns,now_ns,robots.team,robots.robot_id,robots.x_mm"), "{header}");
@@ -133,12 +144,12 @@ fn sigkill_mid_stream_loses_at_most_the_last_second() {
     let stream_s_at_kill = started.elapsed().as_secs_f64();
     child.wait().unwrap();
 
-    let info: serde_json::Value =
-        serde_json::from_str(&ok(&["log", "info", log.to_str().unwrap(), "--json"])).unwrap();
+    let info: serde_json::Value = serde_json::from_str(&ok(&["log", "info", log.to_str().unwrap(), "--json"])).unwrap();
     assert_eq!(info["complete"], false);
     let fixed = dir.path().join("fixed.mcap");
     let said: serde_json::Value =
-        serde_json::from_str(&ok(&["log", "recover", log.to_str().unwrap(), fixed.to_str().unwrap(), "--json"])).unwrap();
+        serde_json::from_str(&ok(&["log", "recover", log.to_str().unwrap(), fixed.to_str().unwrap(), "--json"]))
+            .unwrap();
     let last_s = said["last_log_time_ns"].as_f64().unwrap() * 1e-9;
     assert!(
         last_s >= stream_s_at_kill - 1.0,

@@ -56,15 +56,15 @@ fn message_value(message: &Message) -> Value {
             "pixel_format": f.pixel_format.name(),
             "data_bytes": f.data.len(),
         }),
-        other => other
-            .to_json()
-            .ok()
-            .and_then(|j| serde_json::from_slice(&j).ok())
-            .unwrap_or(Value::Null),
+        other => other.to_json().ok().and_then(|j| serde_json::from_slice(&j).ok()).unwrap_or(Value::Null),
     }
 }
 
-fn open(path: &Path, topic: &str, options: &ExportOptions) -> Result<LogReader<std::io::BufReader<std::fs::File>>, AnalyzerError> {
+fn open(
+    path: &Path,
+    topic: &str,
+    options: &ExportOptions,
+) -> Result<LogReader<std::io::BufReader<std::fs::File>>, AnalyzerError> {
     let probe = LogReader::open(path, ReadOptions::default())?;
     let mut known: Vec<String> = probe.index().channels.values().map(|c| c.topic.clone()).collect();
     // Truncated files carry channels only inside chunks; read until the topic shows up.
@@ -241,11 +241,7 @@ fn csv_rows(value: &Value, rows_field: Option<&str>) -> Vec<Vec<(String, String)
 }
 
 fn csv_field(text: &str) -> String {
-    if text.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_owned()
-    }
+    if text.contains([',', '"', '\n', '\r']) { format!("\"{}\"", text.replace('"', "\"\"")) } else { text.to_owned() }
 }
 
 #[cfg(test)]

@@ -121,7 +121,7 @@ pub fn log_info(path: impl AsRef<Path>, mut progress: impl FnMut(u64, u64)) -> R
     while let Some(raw) = reader.next_raw() {
         let raw = raw?;
         messages += 1;
-        if messages % 4096 == 0 {
+        if messages.is_multiple_of(4096) {
             progress(raw.block_offset, index.file_len);
         }
         let acc = per_channel.entry(raw.channel.channel_id).or_insert(Acc {
@@ -257,9 +257,17 @@ impl std::fmt::Display for LogInfo {
             )?;
         }
         if !self.latency.is_empty() {
-            writeln!(f, "\n  {:24}  {:>8}  {:>10}  {:>10}  {:>10}", "latency stage", "samples", "median ms", "p99 ms", "max ms")?;
+            writeln!(
+                f,
+                "\n  {:24}  {:>8}  {:>10}  {:>10}  {:>10}",
+                "latency stage", "samples", "median ms", "p99 ms", "max ms"
+            )?;
             for l in &self.latency {
-                writeln!(f, "  {:24}  {:>8}  {:>10.3}  {:>10.3}  {:>10.3}", l.stage, l.samples, l.median_ms, l.p99_ms, l.max_ms)?;
+                writeln!(
+                    f,
+                    "  {:24}  {:>8}  {:>10.3}  {:>10.3}  {:>10.3}",
+                    l.stage, l.samples, l.median_ms, l.p99_ms, l.max_ms
+                )?;
             }
         }
         if !self.warnings.is_empty() {

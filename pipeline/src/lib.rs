@@ -28,10 +28,9 @@ mod time;
 
 pub use error::PipelineError;
 pub use msg::{
-    Alternative, BallDetection, BallState, BallTruth, Blob, CameraFrame, Decision, DecisionNode,
-    Detections, DropCount, Family, GameState, Message, PixelFormat, Point2Mm, Possession,
-    RadioCommand, RadioPacket, RefereeCommand, RefereeUpdate, RobotCommand, RobotCommands,
-    RobotDetection, RobotState, RobotTruth, SimTruth, StageLatency, Team, Tick, Timing,
-    WorldState,
+    Alternative, BallDetection, BallState, BallTruth, Blob, CameraFrame, Decision, DecisionNode, Detections, DropCount,
+    Family, GameState, Message, PixelFormat, Point2Mm, Possession, RadioCommand, RadioPacket, RefereeCommand,
+    RefereeUpdate, RobotCommand, RobotCommands, RobotDetection, RobotState, RobotTruth, SimTruth, StageLatency, Team,
+    Tick, Timing, WorldState,
 };
 pub use time::TimeNs;

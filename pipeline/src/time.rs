@@ -6,18 +6,7 @@ use std::ops::{Add, Sub};
 /// Live runs use nanoseconds since the Unix epoch; simulated runs start at
 /// zero. `i64` nanoseconds cover ±292 years, so no time in a match overflows.
 #[derive(
-    Debug,
-    Clone,
-    Copy,
-    Default,
-    PartialEq,
-    Eq,
-    PartialOrd,
-    Ord,
-    Hash,
-    Serialize,
-    Deserialize,
-    schemars::JsonSchema,
+    Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, schemars::JsonSchema,
 )]
 #[serde(transparent)]
 pub struct TimeNs(pub i64);

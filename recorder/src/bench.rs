@@ -128,9 +128,18 @@ pub fn bench_recorder(
             Message::CameraFrame(f) => f.frame_seq,
             _ => 0,
         };
-        encode_payload(e.message.clone(), &mut buf)
-            .map_err(|reason| LogError::BadRecord { path: "bench".into(), offset: 0, reason })?;
-        encoded.push((topics::topic_of(&e.message), e.receive_ns.as_mcap_ns(), e.capture_ns.as_mcap_ns(), sequence, buf));
+        encode_payload(e.message.clone(), &mut buf).map_err(|reason| LogError::BadRecord {
+            path: "bench".into(),
+            offset: 0,
+            reason,
+        })?;
+        encoded.push((
+            topics::topic_of(&e.message),
+            e.receive_ns.as_mcap_ns(),
+            e.capture_ns.as_mcap_ns(),
+            sequence,
+            buf,
+        ));
     }
     let payload_bytes: u64 = encoded.iter().map(|e| e.4.len() as u64).sum();
 
@@ -269,7 +278,8 @@ impl std::fmt::Display for RecorderBenchReport {
             "  {:12} {:>10} {:>12} {:>12} {:>10} {:>11} {:>10}",
             "writer", "median s", "frames MB/s", "payload MB/s", "file MB", "thread cpu", "all cpu"
         )?;
-        for (name, w) in [("wingers", &self.wingers), ("bare mcap", &self.bare_mcap), ("plain file", &self.plain_file)] {
+        for (name, w) in [("wingers", &self.wingers), ("bare mcap", &self.bare_mcap), ("plain file", &self.plain_file)]
+        {
             writeln!(
                 f,
                 "  {:12} {:>10.4} {:>12.1} {:>12.1} {:>10.1} {:>11.2} {:>10.2}",

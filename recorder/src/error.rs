@@ -22,9 +22,7 @@ pub enum LogError {
         path: String,
     },
     /// The file does not start with the MCAP magic.
-    #[error(
-        "{path}: not an MCAP file: it starts with {found}, MCAP files start with 89 4d 43 41 50 30 0d 0a"
-    )]
+    #[error("{path}: not an MCAP file: it starts with {found}, MCAP files start with 89 4d 43 41 50 30 0d 0a")]
     NotMcap {
         /// The file.
         path: String,
@@ -124,7 +122,9 @@ pub enum LogError {
         schema: String,
     },
     /// A message references a channel no record defines.
-    #[error("{path}: message in the record at byte {offset} is on channel {channel_id}, which no channel record defines; skipped")]
+    #[error(
+        "{path}: message in the record at byte {offset} is on channel {channel_id}, which no channel record defines; skipped"
+    )]
     UnknownChannel {
         /// The file.
         path: String,

@@ -35,10 +35,10 @@ mod log;
 pub mod sample;
 
 pub use error::LogError;
-pub use log::{
-    Block, BlockKind, ChannelInfo, LOG_FORMAT_VERSION, LogEntry, LogIndex, LogMeta, LogReader,
-    LogWriter, RawMessage, ReadOptions, ReadStats, RecoverReport, ScanEnd, SchemaInfo, WriteReport,
-    WriterOptions, encode_payload, recover, thread_cpu_ns,
-};
 /// Topic names, schemas and channel metadata of each message family.
 pub use log::topics;
+pub use log::{
+    Block, BlockKind, ChannelInfo, LOG_FORMAT_VERSION, LogEntry, LogIndex, LogMeta, LogReader, LogWriter, RawMessage,
+    ReadOptions, ReadStats, RecoverReport, ScanEnd, SchemaInfo, WriteReport, WriterOptions, encode_payload, recover,
+    thread_cpu_ns,
+};

@@ -9,10 +9,10 @@
 
 use crate::LogEntry;
 use pipeline::{
-    Alternative, BallDetection, BallState, BallTruth, Blob, CameraFrame, Decision, DecisionNode, Detections,
-    DropCount, GameState, Message, PixelFormat, Point2Mm, Possession, RadioCommand, RadioPacket,
-    RefereeCommand, RefereeUpdate, RobotCommand, RobotCommands, RobotDetection, RobotState, RobotTruth,
-    SimTruth, StageLatency, Team, Tick, TimeNs, Timing, WorldState,
+    Alternative, BallDetection, BallState, BallTruth, Blob, CameraFrame, Decision, DecisionNode, Detections, DropCount,
+    GameState, Message, PixelFormat, Point2Mm, Possession, RadioCommand, RadioPacket, RefereeCommand, RefereeUpdate,
+    RobotCommand, RobotCommands, RobotDetection, RobotState, RobotTruth, SimTruth, StageLatency, Team, Tick, TimeNs,
+    Timing, WorldState,
 };
 
 /// What stream to make.
@@ -175,7 +175,12 @@ impl SampleStream {
                 centroid_x_px: px,
                 centroid_y_px: py,
                 area_px: (std::f64::consts::PI * (25.0 * scale).powi(2)) as u32,
-                bbox_px: [(px - 25.0 * scale) as u32, (py - 25.0 * scale) as u32, (px + 25.0 * scale) as u32, (py + 25.0 * scale) as u32],
+                bbox_px: [
+                    (px - 25.0 * scale) as u32,
+                    (py - 25.0 * scale) as u32,
+                    (px + 25.0 * scale) as u32,
+                    (py + 25.0 * scale) as u32,
+                ],
             });
             robots.push(RobotDetection {
                 team,
@@ -193,7 +198,14 @@ impl SampleStream {
         let mut balls = Vec::new();
         if bpx >= 0.0 && bpx < w as f64 && bpy >= 0.0 && bpy < h as f64 {
             disc(&mut data, w, h, bpx, bpy, 21.5 * scale, [250, 120, 20]);
-            balls.push(BallDetection { x_mm: bx, y_mm: by, confidence: 0.95, area_px: 12, image_x_px: bpx, image_y_px: bpy });
+            balls.push(BallDetection {
+                x_mm: bx,
+                y_mm: by,
+                confidence: 0.95,
+                area_px: 12,
+                image_x_px: bpx,
+                image_y_px: bpy,
+            });
         }
         blobs.sort_by(|a, b| a.label.cmp(&b.label).then(b.area_px.cmp(&a.area_px)));
         robots.sort_by_key(|r| (r.team, r.robot_id));
@@ -216,7 +228,14 @@ impl SampleStream {
         self.queue.push_back(LogEntry {
             receive_ns: receive + TimeNs(VISION_NS),
             capture_ns: capture,
-            message: Message::Detections(Detections { camera_id, frame_seq, capture_ns: capture, blobs, robots, balls }),
+            message: Message::Detections(Detections {
+                camera_id,
+                frame_seq,
+                capture_ns: capture,
+                blobs,
+                robots,
+                balls,
+            }),
         });
     }
 
@@ -225,17 +244,21 @@ impl SampleStream {
         let tick_seq = self.tick_index - 1;
         let push = |q: &mut std::collections::VecDeque<LogEntry>, m: Message| q.push_back(LogEntry::at(now, m));
         if tick_seq == 0 || tick_seq % 300 == 30 {
-            let command = if tick_seq == 0 { RefereeCommand::PrepareKickoff(Team::Blue) } else { RefereeCommand::NormalStart };
+            let command =
+                if tick_seq == 0 { RefereeCommand::PrepareKickoff(Team::Blue) } else { RefereeCommand::NormalStart };
             self.referee_seq += 1;
-            push(&mut self.queue, Message::Referee(RefereeUpdate {
-                command_seq: self.referee_seq,
-                command,
-                stage: GameState::FirstHalf,
-                stage_remaining_ns: TimeNs::from_secs(300) - now,
-                score_blue: 0,
-                score_yellow: 0,
-                designated_position: None,
-            }));
+            push(
+                &mut self.queue,
+                Message::Referee(RefereeUpdate {
+                    command_seq: self.referee_seq,
+                    command,
+                    stage: GameState::FirstHalf,
+                    stage_remaining_ns: TimeNs::from_secs(300) - now,
+                    score_blue: 0,
+                    score_yellow: 0,
+                    designated_position: None,
+                }),
+            );
         }
         push(&mut self.queue, Message::Tick(Tick { tick_seq, now_ns: now }));
         let poses = robot_poses(&spec, now);
@@ -257,49 +280,63 @@ impl SampleStream {
                 seen_by_cameras: vec![u8::from(x_mm > 0.0) % spec.cameras.max(1)],
             })
             .collect();
-        push(&mut self.queue, Message::World(WorldState {
-            now_ns: now,
-            robots,
-            ball: Some(BallState {
-                x_mm: bx,
-                y_mm: by,
-                vx_mm_per_s: 200.0,
-                vy_mm_per_s: 0.0,
-                position_sigma_mm: 1.0,
-                age_ns: TimeNs::from_millis(10),
-                seen_by_cameras: vec![0],
+        push(
+            &mut self.queue,
+            Message::World(WorldState {
+                now_ns: now,
+                robots,
+                ball: Some(BallState {
+                    x_mm: bx,
+                    y_mm: by,
+                    vx_mm_per_s: 200.0,
+                    vy_mm_per_s: 0.0,
+                    position_sigma_mm: 1.0,
+                    age_ns: TimeNs::from_millis(10),
+                    seen_by_cameras: vec![0],
+                }),
+                possession: Possession::Free,
             }),
-            possession: Possession::Free,
-        }));
+        );
         let ours: Vec<u8> = (0..spec.robots_per_team).collect();
-        push(&mut self.queue, Message::Decision(Decision {
-            now_ns: now,
-            root: DecisionNode {
-                behaviour: "play".into(),
-                robot_ids: ours.clone(),
-                success_estimate: 0.5,
-                reason: "only root behaviour".into(),
-                alternatives: vec![],
-                children: vec![
-                    DecisionNode {
-                        behaviour: "goalie".into(),
-                        robot_ids: vec![0],
-                        success_estimate: 0.8,
-                        reason: "closest to own goal".into(),
-                        alternatives: vec![Alternative { behaviour: "goalie".into(), robot_ids: vec![1], success_estimate: 0.6 }],
-                        children: vec![],
-                    },
-                    DecisionNode {
-                        behaviour: "attack".into(),
-                        robot_ids: ours[1..].to_vec(),
-                        success_estimate: 0.4,
-                        reason: "ball in opponent half".into(),
-                        alternatives: vec![Alternative { behaviour: "defence".into(), robot_ids: ours[1..].to_vec(), success_estimate: 0.3 }],
-                        children: vec![],
-                    },
-                ],
-            },
-        }));
+        push(
+            &mut self.queue,
+            Message::Decision(Decision {
+                now_ns: now,
+                root: DecisionNode {
+                    behaviour: "play".into(),
+                    robot_ids: ours.clone(),
+                    success_estimate: 0.5,
+                    reason: "only root behaviour".into(),
+                    alternatives: vec![],
+                    children: vec![
+                        DecisionNode {
+                            behaviour: "goalie".into(),
+                            robot_ids: vec![0],
+                            success_estimate: 0.8,
+                            reason: "closest to own goal".into(),
+                            alternatives: vec![Alternative {
+                                behaviour: "goalie".into(),
+                                robot_ids: vec![1],
+                                success_estimate: 0.6,
+                            }],
+                            children: vec![],
+                        },
+                        DecisionNode {
+                            behaviour: "attack".into(),
+                            robot_ids: ours[1..].to_vec(),
+                            success_estimate: 0.4,
+                            reason: "ball in opponent half".into(),
+                            alternatives: vec![Alternative {
+                                behaviour: "defence".into(),
+                                robot_ids: ours[1..].to_vec(),
+                                success_estimate: 0.3,
+                            }],
+                            children: vec![],
+                        },
+                    ],
+                },
+            }),
+        );
         let commands: Vec<RobotCommand> = poses
             .iter()
             .filter(|p| p.0 == Team::Blue)
@@ -333,32 +370,48 @@ impl SampleStream {
         }
         push(&mut self.queue, Message::Commands(RobotCommands { now_ns: now, commands }));
         push(&mut self.queue, Message::Radio(RadioPacket { now_ns: now, packet_seq: tick_seq as u32, bytes, decoded }));
-        push(&mut self.queue, Message::SimTruth(SimTruth {
-            sim_ns: now,
-            robots: poses
-                .iter()
-                .map(|&(team, robot_id, x_mm, y_mm, heading_rad)| RobotTruth {
-                    team,
-                    robot_id,
-                    x_mm,
-                    y_mm,
-                    heading_rad,
-                    vx_mm_per_s: -y_mm * 0.3,
-                    vy_mm_per_s: x_mm * 0.3,
-                    omega_rad_per_s: 0.3,
-                    visible_to_cameras: vec![u8::from(x_mm > 0.0) % spec.cameras.max(1)],
-                })
-                .collect(),
-            ball: BallTruth { x_mm: bx, y_mm: by, z_mm: 21.5, vx_mm_per_s: 200.0, vy_mm_per_s: 0.0, visible_to_cameras: vec![0] },
-        }));
-        push(&mut self.queue, Message::Timing(Timing {
-            wall_ns: now,
-            stages: vec![
-                StageLatency { stage: "vision/0".into(), duration_ns: TimeNs(VISION_NS) },
-                StageLatency { stage: "capture_to_radio".into(), duration_ns: TimeNs(TRANSFER_NS + VISION_NS + 150_000) },
-            ],
-            drops: vec![DropCount { sink: "log".into(), dropped: 0 }],
-        }));
+        push(
+            &mut self.queue,
+            Message::SimTruth(SimTruth {
+                sim_ns: now,
+                robots: poses
+                    .iter()
+                    .map(|&(team, robot_id, x_mm, y_mm, heading_rad)| RobotTruth {
+                        team,
+                        robot_id,
+                        x_mm,
+                        y_mm,
+                        heading_rad,
+                        vx_mm_per_s: -y_mm * 0.3,
+                        vy_mm_per_s: x_mm * 0.3,
+                        omega_rad_per_s: 0.3,
+                        visible_to_cameras: vec![u8::from(x_mm > 0.0) % spec.cameras.max(1)],
+                    })
+                    .collect(),
+                ball: BallTruth {
+                    x_mm: bx,
+                    y_mm: by,
+                    z_mm: 21.5,
+                    vx_mm_per_s: 200.0,
+                    vy_mm_per_s: 0.0,
+                    visible_to_cameras: vec![0],
+                },
+            }),
+        );
+        push(
+            &mut self.queue,
+            Message::Timing(Timing {
+                wall_ns: now,
+                stages: vec![
+                    StageLatency { stage: "vision/0".into(), duration_ns: TimeNs(VISION_NS) },
+                    StageLatency {
+                        stage: "capture_to_radio".into(),
+                        duration_ns: TimeNs(TRANSFER_NS + VISION_NS + 150_000),
+                    },
+                ],
+                drops: vec![DropCount { sink: "log".into(), dropped: 0 }],
+            }),
+        );
     }
 }
 
@@ -451,7 +504,8 @@ fn robot_poses(spec: &SampleSpec, t: TimeNs) -> Vec<(Team, u8, f64, f64, f64)> {
             let radius = 500.0 + 250.0 * f64::from(id);
             let angle = 0.3 * s + phase;
             let cx = if k == 0 { -900.0 } else { 900.0 };
-            let heading = (angle + std::f64::consts::FRAC_PI_2).sin().atan2((angle + std::f64::consts::FRAC_PI_2).cos());
+            let heading =
+                (angle + std::f64::consts::FRAC_PI_2).sin().atan2((angle + std::f64::consts::FRAC_PI_2).cos());
             poses.push((team, id, cx + radius * angle.cos(), 0.6 * radius * angle.sin(), heading));
         }
     }
@@ -483,7 +537,8 @@ mod tests {
 
     #[test]
     fn stream_is_deterministic_and_in_receive_order() {
-        let spec = SampleSpec { width_px: 64, height_px: 48, duration: Some(TimeNs::from_millis(190)), ..Default::default() };
+        let spec =
+            SampleSpec { width_px: 64, height_px: 48, duration: Some(TimeNs::from_millis(190)), ..Default::default() };
         let a: Vec<LogEntry> = SampleStream::new(spec.clone()).collect();
         let b: Vec<LogEntry> = SampleStream::new(spec).collect();
         assert_eq!(a, b);

@@ -34,9 +34,7 @@ pub struct Point2Mm {
 }
 
 /// A team, by the colour of its robots' centre marker.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, schemars::JsonSchema,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Team {
     /// Blue centre marker.
@@ -110,14 +108,7 @@ impl Family {
     /// Whether re-running the pipeline must reproduce this family exactly.
     /// Timing is wall-clock and never compared; truth and inputs are not outputs.
     pub fn is_pipeline_output(self) -> bool {
-        matches!(
-            self,
-            Family::Detections
-                | Family::World
-                | Family::Decision
-                | Family::Commands
-                | Family::Radio
-        )
+        matches!(self, Family::Detections | Family::World | Family::Decision | Family::Commands | Family::Radio)
     }
 
     /// The family's JSON Schema (draft 2020-12), or `None` for camera frames,
@@ -225,19 +216,12 @@ impl Message {
             Message::SimTruth(m) => serde_json::to_writer(&mut *out, m),
             Message::Timing(m) => serde_json::to_writer(&mut *out, m),
         };
-        result.map_err(|source| PipelineError::Json {
-            family: family.schema_name(),
-            version: family.version(),
-            source,
-        })
+        result.map_err(|source| PipelineError::Json { family: family.schema_name(), version: family.version(), source })
     }
 
     /// Reads a JSON message of the given family.
     pub fn from_json(family: Family, json: &[u8]) -> Result<Message, PipelineError> {
-        fn parse<T: serde::de::DeserializeOwned>(
-            family: Family,
-            json: &[u8],
-        ) -> Result<T, PipelineError> {
+        fn parse<T: serde::de::DeserializeOwned>(family: Family, json: &[u8]) -> Result<T, PipelineError> {
             serde_json::from_slice(json).map_err(|source| PipelineError::Json {
                 family: family.schema_name(),
                 version: family.version(),

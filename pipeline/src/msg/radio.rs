@@ -57,10 +57,7 @@ mod hex_bytes {
             b'A'..=b'F' => Ok(c - b'A' + 10),
             _ => Err(D::Error::custom(format!("{:?} is not a hex digit", char::from(c)))),
         };
-        text.as_bytes()
-            .chunks_exact(2)
-            .map(|pair| Ok(digit(pair[0])? << 4 | digit(pair[1])?))
-            .collect()
+        text.as_bytes().chunks_exact(2).map(|pair| Ok(digit(pair[0])? << 4 | digit(pair[1])?)).collect()
     }
 }
 

@@ -3,7 +3,7 @@
 
 use super::scan::{Block, BlockKind, ChannelInfo, MAX_RECORD_BYTES, SchemaInfo};
 use crate::LogError;
-use mcap::records::{MessageHeader, Record};
+use super::records::{self, MessageHeader};
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
 
@@ -16,11 +16,7 @@ pub(crate) enum Item {
 
 /// Reads the block's record from `src` and returns what it holds, in order.
 /// A chunk that fails its CRC or does not decompress is a `CorruptChunk`.
-pub(crate) fn load_block<R: Read + Seek>(
-    src: &mut R,
-    path: &str,
-    block: &Block,
-) -> Result<Vec<Item>, LogError> {
+pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block) -> Result<Vec<Item>, LogError> {
     let mut record = vec![0u8; block.body_len as usize];
     src.seek(SeekFrom::Start(block.offset + 9))
         .and_then(|_| src.read_exact(&mut record))
@@ -43,19 +39,25 @@ pub(crate) fn load_block<R: Read + Seek>(
             Ok(items)
         }
         BlockKind::Chunk { .. } => {
-            let (header, data) = match mcap::parse_record(0x06, &record) {
-                Ok(Record::Chunk { header, data }) => (header, data),
-                Ok(_) => return Err(corrupt("not a chunk".into())),
-                Err(e) => return Err(corrupt(format!("chunk header: {e}"))),
-            };
+            let header = records::chunk(&record).map_err(|e| corrupt(format!("chunk header: {e}")))?;
+            let data = header.records;
             if header.uncompressed_size > MAX_RECORD_BYTES {
                 return Err(corrupt(format!("claims {} uncompressed bytes", header.uncompressed_size)));
             }
             let records = match header.compression.as_str() {
-                "" => data.into_owned(),
-                "zstd" => zstd::bulk::decompress(&data, header.uncompressed_size as usize)
-                    .map_err(|e| corrupt(format!("zstd: {e}")))?,
-                other => return Err(corrupt(format!("compression {other:?} is not supported by wingers (it writes zstd)"))),
+                "" => data.to_vec(),
+                // Streamed, so memory follows what the data really holds, not what the header claims.
+                "zstd" => {
+                    let mut out = Vec::new();
+                    zstd::stream::read::Decoder::new(data)
+                        .map(|d| d.take(header.uncompressed_size + 1))
+                        .and_then(|mut d| d.read_to_end(&mut out))
+                        .map_err(|e| corrupt(format!("zstd: {e}")))?;
+                    out
+                }
+                other => {
+                    return Err(corrupt(format!("compression {other:?} is not supported by wingers (it writes zstd)")));
+                }
             };
             if records.len() as u64 != header.uncompressed_size {
                 return Err(corrupt(format!(
@@ -95,16 +97,14 @@ pub(crate) fn load_block<R: Read + Seek>(
 }
 
 fn push_record(items: &mut Vec<Item>, opcode: u8, body: &[u8]) -> Result<(), String> {
+    // Schema, channel and message records matter to readers; indexes and the rest do not.
     match opcode {
-        0x03 | 0x04 | 0x05 => match mcap::parse_record(opcode, body).map_err(|e| e.to_string())? {
-            Record::Schema { header, data } => {
-                items.push(Item::Schema(Arc::new(SchemaInfo::from_record(&header, &data))));
-            }
-            Record::Channel(c) => items.push(Item::Channel(Arc::new(ChannelInfo::from_record(&c)))),
-            Record::Message { header, data } => items.push(Item::Message { header, data: data.into_owned() }),
-            _ => {}
-        },
-        // Anything else inside a chunk is not for readers of messages.
+        0x03 => items.push(Item::Schema(Arc::new(records::schema(body)?))),
+        0x04 => items.push(Item::Channel(Arc::new(records::channel(body)?))),
+        0x05 => {
+            let (header, data) = records::message(body)?;
+            items.push(Item::Message { header, data: data.to_vec() });
+        }
         _ => {}
     }
     Ok(())

@@ -45,8 +45,7 @@ pub(crate) fn decode(
     if family != Family::CameraFrame {
         return Message::from_json(family, &data).map_err(|e| e.to_string());
     }
-    let camera_id =
-        camera_of_topic(topic).ok_or_else(|| format!("{topic} is not a /camera/{{id}}/image topic"))?;
+    let camera_id = camera_of_topic(topic).ok_or_else(|| format!("{topic} is not a /camera/{{id}}/image topic"))?;
     let image = RawImage::decode(foxglove::bytes::Bytes::from(data)).map_err(|e| format!("protobuf: {e}"))?;
     let pixel_format = PixelFormat::from_name(&image.encoding).map_err(|e| e.to_string())?;
     let packed_row = image.width.saturating_mul(pixel_format.bytes_per_pixel());

@@ -146,6 +146,9 @@ struct Statistics {
     per_channel: BTreeMap<u16, u64>,
 }
 
+/// What the file thread hands back: the file, its length and its own CPU time.
+type Finished = (File, u64, u64);
+
 /// How the writer compresses.
 #[derive(Debug, Clone)]
 pub(crate) struct ChunkOptions {
@@ -183,7 +186,7 @@ pub(crate) struct ChunkedWriter {
     to_sink: Sender<SinkItem>,
     recycle: Receiver<Vec<u8>>,
     workers: Vec<JoinHandle<u64>>,
-    sink: Option<JoinHandle<Result<(File, u64, u64), String>>>,
+    sink: Option<JoinHandle<Result<Finished, String>>>,
     failure: Arc<Failure>,
 }
 
@@ -567,11 +570,7 @@ fn summary_and_footer(
     group(&mut out, op::CHUNK_INDEX, &|o| {
         for c in chunks {
             record(o, op::CHUNK_INDEX, |r| {
-                r.u64(c.start_ns)
-                    .u64(c.end_ns)
-                    .u64(c.offset)
-                    .u64(c.length)
-                    .u32((c.index_offsets.len() * 10) as u32);
+                r.u64(c.start_ns).u64(c.end_ns).u64(c.offset).u64(c.length).u32((c.index_offsets.len() * 10) as u32);
                 for (ch, off) in &c.index_offsets {
                     r.u16(*ch).u64(*off);
                 }

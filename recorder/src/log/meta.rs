@@ -59,9 +59,7 @@ impl LogMeta {
     pub fn from_map(path: &str, map: &BTreeMap<String, String>) -> Result<LogMeta, LogError> {
         let bad = |reason: String| LogError::BadMetadata { path: path.to_owned(), reason };
         let get = |key: &str| map.get(key).cloned().ok_or_else(|| bad(format!("key `{key}` is missing")));
-        let format_version: u32 = get("format_version")?
-            .parse()
-            .map_err(|e| bad(format!("format_version: {e}")))?;
+        let format_version: u32 = get("format_version")?.parse().map_err(|e| bad(format!("format_version: {e}")))?;
         if format_version > LOG_FORMAT_VERSION || format_version == 0 {
             return Err(LogError::FormatVersion {
                 path: path.to_owned(),
@@ -76,10 +74,7 @@ impl LogMeta {
             config_toml: get("config")?,
             calibration_toml: get("calibration")?,
             seed: get("seed")?.parse().map_err(|e| bad(format!("seed: {e}")))?,
-            extra: map
-                .iter()
-                .filter_map(|(k, v)| Some((k.strip_prefix("extra.")?.to_owned(), v.clone())))
-                .collect(),
+            extra: map.iter().filter_map(|(k, v)| Some((k.strip_prefix("extra.")?.to_owned(), v.clone()))).collect(),
         })
     }
 }

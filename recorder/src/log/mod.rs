@@ -5,6 +5,7 @@ mod codec;
 mod mcap_out;
 pub mod meta;
 mod reader;
+mod records;
 mod recover;
 pub mod scan;
 pub mod topics;

@@ -10,7 +10,7 @@
 use super::block::{Item, load_block};
 use super::codec;
 use super::meta::{LogMeta, METADATA_NAME};
-use super::scan::{ChannelInfo, LogIndex, SchemaInfo, ScanEnd, scan};
+use super::scan::{ChannelInfo, LogIndex, ScanEnd, SchemaInfo, scan};
 use super::topics::VERSION_KEY;
 use super::writer::LogEntry;
 use crate::LogError;
@@ -40,8 +40,7 @@ impl ReadOptions {
     }
 
     fn wants_range(&self, start: u64, end: u64) -> bool {
-        self.start_ns.is_none_or(|s| end >= s.as_mcap_ns())
-            && self.end_ns.is_none_or(|e| start < e.as_mcap_ns())
+        self.start_ns.is_none_or(|s| end >= s.as_mcap_ns()) && self.end_ns.is_none_or(|e| start < e.as_mcap_ns())
     }
 
     fn wants_topic(&self, topic: &str) -> bool {
@@ -271,9 +270,10 @@ impl<R: Read + Seek> LogReader<R> {
         }
         loop {
             while self.next_rank < self.order.len()
-                && self.heap.peek().is_none_or(|Reverse(p)| {
-                    self.index.blocks[self.order[self.next_rank]].start_ns <= p.log_time
-                })
+                && self
+                    .heap
+                    .peek()
+                    .is_none_or(|Reverse(p)| self.index.blocks[self.order[self.next_rank]].start_ns <= p.log_time)
             {
                 if let Err(e) = self.load_next_block() {
                     self.failed = true;

@@ -1,7 +1,7 @@
 //! `log recover`: rewrite a truncated or damaged log into a valid, indexed one.
 
 use super::block::{Item, load_block};
-use super::scan::{ChannelInfo, SchemaInfo, ScanEnd, scan};
+use super::scan::{ChannelInfo, ScanEnd, SchemaInfo, scan};
 use super::writer::WriterOptions;
 use crate::LogError;
 use std::collections::{BTreeMap, BTreeSet};
@@ -100,7 +100,13 @@ pub fn recover(
                         let c = pending.remove(at);
                         if c.schema_id == 0 || schemas_known.contains(&c.schema_id) {
                             writer
-                                .add_channel_with_id(c.channel_id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)
+                                .add_channel_with_id(
+                                    c.channel_id,
+                                    c.schema_id,
+                                    &c.topic,
+                                    &c.message_encoding,
+                                    &c.metadata,
+                                )
                                 .map_err(mcap_err)?;
                             channels.insert(c.channel_id, c.topic.clone());
                         }
@@ -115,7 +121,13 @@ pub fn recover(
                         }
                         continue;
                     };
-                    writer.write_to_known_channel(&header, &data).map_err(mcap_err)?;
+                    let mcap_header = mcap::records::MessageHeader {
+                        channel_id: header.channel_id,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                    };
+                    writer.write_to_known_channel(&mcap_header, &data).map_err(mcap_err)?;
                     *report.messages_by_topic.entry(topic.clone()).or_insert(0) += 1;
                     report.last_log_time_ns =
                         Some(report.last_log_time_ns.map_or(header.log_time, |t| t.max(header.log_time)));

@@ -4,7 +4,7 @@
 //! chunk, and it never trusts a length that runs past the end of the file.
 
 use crate::LogError;
-use mcap::records::{self, Record};
+use super::records;
 use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
@@ -52,29 +52,6 @@ pub struct ChannelInfo {
     pub message_encoding: String,
     /// Channel metadata (wingers keeps the family version here).
     pub metadata: BTreeMap<String, String>,
-}
-
-impl SchemaInfo {
-    pub(crate) fn from_record(header: &records::SchemaHeader, data: &[u8]) -> SchemaInfo {
-        SchemaInfo {
-            schema_id: header.id,
-            name: header.name.clone(),
-            encoding: header.encoding.clone(),
-            data: data.to_vec(),
-        }
-    }
-}
-
-impl ChannelInfo {
-    pub(crate) fn from_record(c: &records::Channel) -> ChannelInfo {
-        ChannelInfo {
-            channel_id: c.id,
-            schema_id: c.schema_id,
-            topic: c.topic.clone(),
-            message_encoding: c.message_encoding.clone(),
-            metadata: c.metadata.clone(),
-        }
-    }
 }
 
 /// A readable unit of the data section: a chunk, or a message outside chunks.
@@ -134,7 +111,7 @@ pub struct LogIndex {
     /// Header library (the writer's name and version).
     pub library: String,
     /// Metadata records, in file order.
-    pub metadata: Vec<records::Metadata>,
+    pub metadata: Vec<mcap::records::Metadata>,
     /// Schemas found outside chunks (data or summary section).
     pub schemas: BTreeMap<u16, Arc<SchemaInfo>>,
     /// Channels found outside chunks (data or summary section).
@@ -178,9 +155,7 @@ impl<R: Read + Seek> Source<'_, R> {
 
 /// Reads the top-level structure of a log.
 pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogError> {
-    let file_len = src
-        .seek(SeekFrom::End(0))
-        .map_err(|e| LogError::io(path, "find the length of", e))?;
+    let file_len = src.seek(SeekFrom::End(0)).map_err(|e| LogError::io(path, "find the length of", e))?;
     let mut s = Source { src, path };
     if file_len == 0 {
         return Err(LogError::Empty { path: path.to_owned() });
@@ -224,7 +199,12 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
                 format!("{} stray bytes where a record should start", file_len - offset)
             };
             if first {
-                return Err(LogError::TruncatedHeader { path: path.to_owned(), offset, file_len, what: "header record" });
+                return Err(LogError::TruncatedHeader {
+                    path: path.to_owned(),
+                    offset,
+                    file_len,
+                    what: "header record",
+                });
             }
             index.end = ScanEnd::Truncated { offset, reason };
             break;
@@ -244,7 +224,12 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
         }
         if !fits {
             if first {
-                return Err(LogError::TruncatedHeader { path: path.to_owned(), offset, file_len, what: "header record" });
+                return Err(LogError::TruncatedHeader {
+                    path: path.to_owned(),
+                    offset,
+                    file_len,
+                    what: "header record",
+                });
             }
             let reason = if body_len > MAX_RECORD_BYTES {
                 format!("a record (opcode {opcode:#04x}) claims {body_len} bytes, more than any wingers log holds")
@@ -267,29 +252,40 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
             },
             op::MESSAGE => {
                 if body_len < 22 {
-                    index.end = ScanEnd::Truncated { offset, reason: "a message record shorter than its header".into() };
+                    index.end =
+                        ScanEnd::Truncated { offset, reason: "a message record shorter than its header".into() };
                     break;
                 }
                 let mut h = [0u8; 22];
                 s.read_exact_at(body_at, &mut h)?;
                 let log_time = u64::from_le_bytes(h[6..14].try_into().unwrap_or_default());
-                index.blocks.push(Block { offset, body_len, start_ns: log_time, end_ns: log_time, kind: BlockKind::Message });
+                index.blocks.push(Block {
+                    offset,
+                    body_len,
+                    start_ns: log_time,
+                    end_ns: log_time,
+                    kind: BlockKind::Message,
+                });
             }
             op::HEADER | op::SCHEMA | op::CHANNEL | op::METADATA => {
                 let body = s.read_vec_at(body_at, body_len)?;
-                match mcap::parse_record(opcode, &body) {
-                    Ok(Record::Header(h)) => {
-                        index.profile = h.profile;
-                        index.library = h.library;
-                    }
-                    Ok(Record::Schema { header, data }) => {
-                        index.schemas.insert(header.id, Arc::new(SchemaInfo::from_record(&header, &data)));
-                    }
-                    Ok(Record::Channel(c)) => {
-                        index.channels.insert(c.id, Arc::new(ChannelInfo::from_record(&c)));
-                    }
-                    Ok(Record::Metadata(m)) => index.metadata.push(m),
-                    Ok(_) => {}
+                let parsed = match opcode {
+                    op::HEADER => records::header(&body).map(|(profile, library)| {
+                        index.profile = profile;
+                        index.library = library;
+                    }),
+                    op::SCHEMA => records::schema(&body).map(|schema| {
+                        index.schemas.insert(schema.schema_id, Arc::new(schema));
+                    }),
+                    op::CHANNEL => records::channel(&body).map(|channel| {
+                        index.channels.insert(channel.channel_id, Arc::new(channel));
+                    }),
+                    _ => records::metadata(&body).map(|(name, metadata)| {
+                        index.metadata.push(mcap::records::Metadata { name, metadata });
+                    }),
+                };
+                match parsed {
+                    Ok(()) => {}
                     Err(e) if first => return Err(bad(format!("header record: {e}"))),
                     Err(e) => {
                         index.end = ScanEnd::Truncated { offset, reason: format!("unparseable record: {e}") };
@@ -341,9 +337,7 @@ fn chunk_block<R: Read + Seek>(s: &mut Source<'_, R>, offset: u64, body_len: u64
     let compression = String::from_utf8_lossy(&rest[..name_len as usize]).into_owned();
     let records_len = u64::from_le_bytes(rest[name_len as usize..].try_into().unwrap_or_default());
     if FIXED + name_len + 8 + records_len != body_len {
-        return Err(format!(
-            "chunk claims {records_len} bytes of records in a {body_len}-byte record"
-        ));
+        return Err(format!("chunk claims {records_len} bytes of records in a {body_len}-byte record"));
     }
     if start_ns > end_ns {
         return Err(format!("chunk claims to start at {start_ns} ns after it ends at {end_ns} ns"));

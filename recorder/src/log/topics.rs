@@ -57,9 +57,7 @@ pub fn schema_def(family: Family) -> SchemaDef {
     match family.json_schema() {
         None => {
             use foxglove::Encode;
-            let data = foxglove::schemas::RawImage::get_schema()
-                .map(|s| s.data.into_owned())
-                .unwrap_or_default();
+            let data = foxglove::schemas::RawImage::get_schema().map(|s| s.data.into_owned()).unwrap_or_default();
             SchemaDef { schema_encoding: "protobuf", schema_data: data, message_encoding: "protobuf" }
         }
         Some(schema) => SchemaDef {

@@ -8,11 +8,11 @@
 //! failure it refuses writes.
 
 use super::codec;
+use super::mcap_out::{ChunkOptions, ChunkedWriter};
 use super::meta::{LogMeta, METADATA_NAME};
 use super::topics::{channel_metadata, fixed_topic, schema_def, topic_of};
 use crate::LogError;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
-use super::mcap_out::{ChunkOptions, ChunkedWriter};
 use pipeline::{Family, Message, TimeNs};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -135,11 +135,14 @@ pub struct LogWriter {
 }
 
 impl LogWriter {
-    /// Creates (or truncates) `path` and starts the writer thread. The
+    /// Creates (or truncates) `path`, and its folder if need be, and starts the writer thread. The
     /// metadata record and the channels of every fixed topic are written at once.
     pub fn create(path: impl AsRef<Path>, meta: &LogMeta, options: WriterOptions) -> Result<LogWriter, LogError> {
         let path_buf: PathBuf = path.as_ref().to_owned();
         let name = path_buf.display().to_string();
+        if let Some(parent) = path_buf.parent().filter(|p| !p.as_os_str().is_empty() && !p.exists()) {
+            std::fs::create_dir_all(parent).map_err(|e| LogError::io(&name, "create the folder of", e))?;
+        }
         let file = File::create(&path_buf).map_err(|e| LogError::io(&name, "create", e))?;
         let chunk_options = ChunkOptions {
             chunk_bytes: options.chunk_bytes,
@@ -169,11 +172,8 @@ impl LogWriter {
         }
         state.mcap.seal()?;
 
-        let shared = Arc::new(Shared {
-            failure: Mutex::new(None),
-            failed: AtomicBool::new(false),
-            dropped: AtomicU64::new(0),
-        });
+        let shared =
+            Arc::new(Shared { failure: Mutex::new(None), failed: AtomicBool::new(false), dropped: AtomicU64::new(0) });
         let (tx, rx) = bounded(options.queue_depth.max(1));
         let thread_shared = Arc::clone(&shared);
         let idle = options.idle_flush;
@@ -308,9 +308,8 @@ impl WriterState {
         let log_time = entry.receive_ns.as_mcap_ns();
         let publish_time = entry.capture_ns.as_mcap_ns();
         let message = entry.message;
-        let written = self
-            .mcap
-            .write_message(channel_id, sequence, log_time, publish_time, |buf| codec::encode(message, buf))?;
+        let written =
+            self.mcap.write_message(channel_id, sequence, log_time, publish_time, |buf| codec::encode(message, buf))?;
         let payload_len = written.map_err(|reason| LogError::Decode {
             path: self.path.clone(),
             topic: topic.clone(),
