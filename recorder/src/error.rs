@@ -45,9 +45,11 @@ pub enum LogError {
     },
     /// The log ends before its footer (a crash, a full disk, a copy cut short).
     #[error(
-        "{path}: truncated at byte {offset} of {file_len} ({reason}); everything before it was read. Run `wingers log recover {path} FIXED.mcap` for an indexed copy"
+        "{path}: truncated at byte {offset} of {file_len} ({reason}); the {chunks_before} complete chunks before it were read. Run `wingers log recover {path} FIXED.mcap` for an indexed copy"
     )]
     Truncated {
+        /// Complete chunks (and loose messages) before the cut.
+        chunks_before: usize,
         /// The file.
         path: String,
         /// Where the incomplete record starts.

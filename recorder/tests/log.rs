@@ -85,6 +85,40 @@ fn out_of_order_writes_come_back_sorted_across_chunks() {
 }
 
 #[test]
+fn memory_is_bounded_by_overlapping_chunks_not_by_the_log() {
+    let (_dir, path) = tmp();
+    let entries: Vec<LogEntry> = (0..20_000u64)
+        .map(|i| {
+            let now_ns = TimeNs::from_millis(i as i64);
+            LogEntry::at(now_ns, Message::Tick(Tick { tick_seq: i, now_ns }))
+        })
+        .collect();
+    write_log(&path, entries, WriterOptions { chunk_bytes: 2048, ..Default::default() });
+    let mut reader = LogReader::open(&path, ReadOptions::default()).unwrap();
+    let blocks = reader.index().blocks.len();
+    assert_eq!(reader.by_ref().count(), 20_000);
+    let per_chunk = 20_000 / blocks as u64;
+    assert!(blocks > 300 && reader.stats().peak_pending <= 3 * per_chunk, "{blocks} chunks, {:?}", reader.stats());
+}
+
+#[test]
+fn a_chunk_with_a_wrong_crc_is_named_and_skipped() {
+    let (dir, path) = tmp();
+    write_log(&path, SampleStream::new(small_spec(500)), WriterOptions { chunk_bytes: 16 << 10, ..Default::default() });
+    let victim = LogReader::open(&path, ReadOptions::default()).unwrap().index().blocks[3].clone();
+    let mut bytes = std::fs::read(&path).unwrap();
+    // The CRC sits after the opcode, length, two times and the uncompressed size.
+    let crc_at = victim.offset as usize + 9 + 24;
+    bytes[crc_at] ^= 0xff;
+    let bad = dir.path().join("crc.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let mut reader = LogReader::open(&bad, ReadOptions::default()).unwrap();
+    let _ = reader.by_ref().count();
+    let warning = reader.warnings()[0].to_string();
+    assert!(warning.contains("CRC mismatch") && warning.contains(&format!("byte {}", victim.offset)), "{warning}");
+}
+
+#[test]
 fn topic_and_time_filters_select_exactly() {
     let (_dir, path) = tmp();
     let written: Vec<LogEntry> = SampleStream::new(small_spec(1000)).collect();
@@ -357,4 +391,18 @@ fn stored_sample_log_decodes_to_the_stream_that_made_it() {
     let read: Vec<LogEntry> = reader.by_ref().map(|e| e.unwrap()).collect();
     assert!(reader.warnings().is_empty());
     assert_same(&read, &expected);
+}
+
+/// Regression (found by fuzzing): this 3.6 kB file has a metadata record
+/// whose string claims 2.6 GB; reading it must fail cleanly, allocating nothing large.
+#[test]
+fn fuzz_oom_metadata_string_is_a_clear_error() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-oom-metadata-string.mcap");
+    match LogReader::open(&path, ReadOptions::default()) {
+        Ok(mut reader) => {
+            let _ = reader.by_ref().count();
+            assert!(!reader.warnings().is_empty(), "a damaged file reads with warnings");
+        }
+        Err(e) => assert!(e.to_string().contains("fuzz-oom-metadata-string.mcap"), "{e}"),
+    }
 }

@@ -1,9 +1,9 @@
 //! Loading one block (chunk or loose message) into its records, checking
 //! the chunk's CRC and decompressing it.
 
+use super::records::{self, MessageHeader};
 use super::scan::{Block, BlockKind, ChannelInfo, MAX_RECORD_BYTES, SchemaInfo};
 use crate::LogError;
-use super::records::{self, MessageHeader};
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
 

@@ -78,6 +78,8 @@ pub struct ReadStats {
     pub messages: u64,
     /// Messages skipped (undecodable, unknown channel or schema).
     pub messages_skipped: u64,
+    /// Most messages held at once while merging blocks: what bounds memory.
+    pub peak_pending: u64,
 }
 
 struct Pending {
@@ -161,6 +163,7 @@ impl<R: Read + Seek> LogReader<R> {
         let mut warnings = Vec::new();
         if let ScanEnd::Truncated { offset, reason } = &index.end {
             warnings.push(LogError::Truncated {
+                chunks_before: index.blocks.len(),
                 path: name.to_owned(),
                 offset: *offset,
                 file_len: index.file_len,
@@ -280,6 +283,7 @@ impl<R: Read + Seek> LogReader<R> {
                     return Some(Err(e));
                 }
             }
+            self.stats.peak_pending = self.stats.peak_pending.max(self.heap.len() as u64);
             let Reverse(p) = self.heap.pop()?;
             let channel = match self.channels.get(&p.channel_id) {
                 Some(c) => Arc::clone(c),

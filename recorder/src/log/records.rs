@@ -20,9 +20,10 @@ impl<'a> Fields<'a> {
     }
 
     fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.buf.len()).ok_or_else(|| {
-            format!("{what} needs {n} bytes at byte {} of a {}-byte record", self.at, self.buf.len())
-        })?;
+        let end =
+            self.at.checked_add(n).filter(|&e| e <= self.buf.len()).ok_or_else(|| {
+                format!("{what} needs {n} bytes at byte {} of a {}-byte record", self.at, self.buf.len())
+            })?;
         let out = &self.buf[self.at..end];
         self.at = end;
         Ok(out)

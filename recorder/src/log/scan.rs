@@ -3,8 +3,8 @@
 //! record headers only and seeks over chunk bodies, so it costs a seek per
 //! chunk, and it never trusts a length that runs past the end of the file.
 
-use crate::LogError;
 use super::records;
+use crate::LogError;
 use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
