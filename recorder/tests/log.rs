@@ -406,3 +406,14 @@ fn fuzz_oom_metadata_string_is_a_clear_error() {
         Err(e) => assert!(e.to_string().contains("fuzz-oom-metadata-string.mcap"), "{e}"),
     }
 }
+
+/// Regression (found by fuzzing): a chunk whose records length is near
+/// `u64::MAX` overflowed the length check; it must read as damage.
+#[test]
+fn fuzz_overflow_chunk_records_length_is_damage_not_a_panic() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-overflow-chunk-records-length.mcap");
+    if let Ok(mut reader) = LogReader::open(&path, ReadOptions::default()) {
+        let _ = reader.by_ref().count();
+        assert!(!reader.warnings().is_empty(), "a damaged file reads with warnings");
+    }
+}

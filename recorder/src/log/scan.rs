@@ -336,7 +336,8 @@ fn chunk_block<R: Read + Seek>(s: &mut Source<'_, R>, offset: u64, body_len: u64
     s.read_exact_at(offset + 9 + FIXED, &mut rest).map_err(|e| e.to_string())?;
     let compression = String::from_utf8_lossy(&rest[..name_len as usize]).into_owned();
     let records_len = u64::from_le_bytes(rest[name_len as usize..].try_into().unwrap_or_default());
-    if FIXED + name_len + 8 + records_len != body_len {
+    // Checked: a hostile length must not wrap around into a plausible one.
+    if (FIXED + name_len + 8).checked_add(records_len) != Some(body_len) {
         return Err(format!("chunk claims {records_len} bytes of records in a {body_len}-byte record"));
     }
     if start_ns > end_ns {
