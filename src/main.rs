@@ -217,8 +217,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     "messages_by_topic": report.messages_by_topic,
                     "chunks_kept": report.blocks_kept,
                     "chunks_lost": report.blocks_lost,
-                    "cut_at_byte": report.cut_at.as_ref().map(|c| c.0),
-                    "cut_reason": report.cut_at.as_ref().map(|c| c.1.clone()),
+                    "cut_at_byte": report.cut.as_ref().map(|c| c.offset),
+                    "cut_reason": report.cut.as_ref().map(|c| c.reason.clone()),
                     "bytes_lost": report.bytes_lost,
                     "last_log_time_ns": report.last_log_time_ns,
                     "warnings": report.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
@@ -232,10 +232,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     report.blocks_kept,
                     report.blocks_lost
                 );
-                match &report.cut_at {
-                    Some((at, why)) => {
-                        println!("input cut at byte {at} ({why}); {} bytes after it dropped", report.bytes_lost)
-                    }
+                match &report.cut {
+                    Some(cut) => println!(
+                        "input cut at byte {} ({}); {} bytes after it dropped",
+                        cut.offset, cut.reason, report.bytes_lost
+                    ),
                     None => println!("input was complete up to its footer"),
                 }
                 if let Some(t) = report.last_log_time_ns {
@@ -251,10 +252,26 @@ fn run(cli: Cli) -> Result<ExitCode> {
             };
             let report = match &out {
                 Some(path) => {
-                    let file =
-                        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+                    // Written beside the target and renamed at the end, so a failed
+                    // export leaves no half file under the name asked for.
+                    let partial = path.with_extension("partial");
+                    let file = std::fs::File::create(&partial)
+                        .with_context(|| format!("cannot create {}", partial.display()))?;
                     let mut w = std::io::BufWriter::new(file);
-                    analyzer::export(&log, &topic, format, &options, &mut w)?
+                    match analyzer::export(&log, &topic, format, &options, &mut w) {
+                        Ok(report) => {
+                            drop(w);
+                            std::fs::rename(&partial, path).with_context(|| {
+                                format!("cannot rename {} to {}", partial.display(), path.display())
+                            })?;
+                            report
+                        }
+                        Err(e) => {
+                            drop(w);
+                            let _ = std::fs::remove_file(&partial);
+                            return Err(e.into());
+                        }
+                    }
                 }
                 None => {
                     let stdout = std::io::stdout();

@@ -5,7 +5,7 @@ use thiserror::Error;
 pub enum AnalyzerError {
     /// The log could not be read.
     #[error(transparent)]
-    Log(#[from] recorder::LogError),
+    Log(#[from] recorder::RecorderError),
     /// The topic asked for is not in the log.
     #[error("{path}: no topic {topic:?}; the log has: {known}")]
     NoSuchTopic {

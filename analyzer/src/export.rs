@@ -8,7 +8,7 @@
 
 use crate::AnalyzerError;
 use pipeline::Message;
-use recorder::{LogEntry, LogError, LogReader, ReadOptions};
+use recorder::{LogEntry, LogReader, ReadOptions, RecorderError};
 use serde_json::{Map, Value, json};
 use std::io::Write;
 use std::path::Path;
@@ -65,14 +65,9 @@ fn open(
     topic: &str,
     options: &ExportOptions,
 ) -> Result<LogReader<std::io::BufReader<std::fs::File>>, AnalyzerError> {
+    // Writers put every channel record outside chunks, so the scan alone knows the topics.
     let probe = LogReader::open(path, ReadOptions::default())?;
     let mut known: Vec<String> = probe.index().channels.values().map(|c| c.topic.clone()).collect();
-    // Truncated files carry channels only inside chunks; read until the topic shows up.
-    if !known.iter().any(|t| t == topic) {
-        let mut probe = probe;
-        while probe.next_raw().is_some() {}
-        known = probe.channels().values().map(|c| c.topic.clone()).collect();
-    }
     if !known.iter().any(|t| t == topic) {
         known.sort();
         known.dedup();
@@ -100,7 +95,7 @@ fn entries(
                 n += 1;
                 each(&entry)?;
             }
-            Err(e @ LogError::Decode { .. }) => warnings.push(e.to_string()),
+            Err(e @ RecorderError::Decode { .. }) => warnings.push(e.to_string()),
             Err(e) => return Err(e.into()),
         }
     }

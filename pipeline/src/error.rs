@@ -37,6 +37,12 @@ pub enum PipelineError {
     /// A pixel format name that no camera or log should carry.
     #[error("unknown pixel format {0:?} (known: rgb8, bgr8, yuyv, mono8)")]
     UnknownPixelFormat(String),
+    /// A message holds NaN or an infinity, which JSON cannot carry.
+    #[error("{family} message holds a NaN or infinite number, which a log cannot carry; fix the stage that made it")]
+    NotFinite {
+        /// The message family.
+        family: &'static str,
+    },
     /// Structured JSON was asked of the frame family, which is stored as an image.
     #[error("camera frames are images, not JSON messages")]
     FrameIsNotJson,

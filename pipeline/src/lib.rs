@@ -23,14 +23,18 @@
 #![deny(missing_docs)]
 
 mod error;
+mod field;
 mod msg;
+mod rng;
 mod time;
 
 pub use error::PipelineError;
+pub use field::{FieldGeometry, Side};
 pub use msg::{
     Alternative, BallDetection, BallState, BallTruth, Blob, CameraFrame, Decision, DecisionNode, Detections, DropCount,
     Family, GameState, Message, PixelFormat, Point2Mm, Possession, RadioCommand, RadioPacket, RefereeCommand,
     RefereeUpdate, RobotCommand, RobotCommands, RobotDetection, RobotState, RobotTruth, SimTruth, StageLatency, Team,
     Tick, Timing, WorldState,
 };
+pub use rng::SeededRng;
 pub use time::TimeNs;

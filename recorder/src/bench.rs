@@ -9,7 +9,7 @@
 //! the figures are of the writers, not of the disk.
 
 use crate::sample::{SampleSpec, SampleStream};
-use crate::{LogEntry, LogError, LogMeta, LogWriter, WriterOptions, encode_payload, topics};
+use crate::{LogEntry, LogMeta, LogWriter, RecorderError, WriterOptions, encode_payload, topics};
 use pipeline::{Message, TimeNs};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -104,7 +104,14 @@ pub fn bench_recorder(
     spec: &RecorderBenchSpec,
     dir: &Path,
     mut progress: impl FnMut(u64, u64),
-) -> Result<RecorderBenchReport, LogError> {
+) -> Result<RecorderBenchReport, RecorderError> {
+    if spec.repetitions == 0 || spec.seconds == 0 {
+        return Err(RecorderError::Config {
+            path: "bench recorder".into(),
+            reason: "give at least one second and one repetition".into(),
+        });
+    }
+    spec.writer.validate("bench recorder")?;
     let stream: Vec<LogEntry> = SampleStream::new(SampleSpec {
         width_px: spec.width_px,
         height_px: spec.height_px,
@@ -128,7 +135,7 @@ pub fn bench_recorder(
             Message::CameraFrame(f) => f.frame_seq,
             _ => 0,
         };
-        encode_payload(e.message.clone(), &mut buf).map_err(|reason| LogError::BadRecord {
+        encode_payload(e.message.clone(), &mut buf).map_err(|reason| RecorderError::BadRecord {
             path: "bench".into(),
             offset: 0,
             reason,
@@ -171,10 +178,11 @@ pub fn bench_recorder(
 
         // Bare mcap writer, same options, same payloads, on this thread.
         let path = dir.join(format!("bare-{rep}.mcap"));
-        let mcap_err = |source| LogError::Mcap { path: path.display().to_string(), source };
+        let mcap_err = |source| RecorderError::Mcap { path: path.display().to_string(), source };
         let start = Instant::now();
         let cpu0 = crate::thread_cpu_ns();
-        let file = std::fs::File::create(&path).map_err(|e| LogError::io("bench", "create", e))?;
+        let file =
+            std::fs::File::create(&path).map_err(|e| RecorderError::io(&path.display().to_string(), "create", e))?;
         let mut w = options.mcap_options().create(BufWriter::with_capacity(4 << 20, file)).map_err(mcap_err)?;
         let mut channels: BTreeMap<&str, u16> = BTreeMap::new();
         let mut seq: u32 = 0;
@@ -198,7 +206,10 @@ pub fn bench_recorder(
             w.write_to_known_channel(&header, data).map_err(mcap_err)?;
         }
         w.finish().map_err(mcap_err)?;
-        let file = w.into_inner().into_inner().map_err(|e| LogError::io("bench", "flush", e.into_error()))?;
+        let file = w
+            .into_inner()
+            .into_inner()
+            .map_err(|e| RecorderError::io(&path.display().to_string(), "flush", e.into_error()))?;
         let secs = start.elapsed().as_secs_f64();
         b_cpu.push((crate::thread_cpu_ns() - cpu0) as f64 * 1e-9 / secs);
         b_s.push(secs);
@@ -212,12 +223,14 @@ pub fn bench_recorder(
         let path = dir.join(format!("plain-{rep}.bin"));
         let start = Instant::now();
         let cpu0 = crate::thread_cpu_ns();
-        let file = std::fs::File::create(&path).map_err(|e| LogError::io("bench", "create", e))?;
+        let file =
+            std::fs::File::create(&path).map_err(|e| RecorderError::io(&path.display().to_string(), "create", e))?;
         let mut out = BufWriter::with_capacity(4 << 20, file);
         for (_, _, _, _, data) in &encoded {
-            out.write_all(data).map_err(|e| LogError::io("bench", "write", e))?;
+            out.write_all(data).map_err(|e| RecorderError::io(&path.display().to_string(), "write", e))?;
         }
-        let file = out.into_inner().map_err(|e| LogError::io("bench", "flush", e.into_error()))?;
+        let file =
+            out.into_inner().map_err(|e| RecorderError::io(&path.display().to_string(), "flush", e.into_error()))?;
         let secs = start.elapsed().as_secs_f64();
         p_cpu.push((crate::thread_cpu_ns() - cpu0) as f64 * 1e-9 / secs);
         p_s.push(secs);

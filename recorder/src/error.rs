@@ -1,9 +1,9 @@
 use thiserror::Error;
 
-/// Everything that can go wrong in the recorder. Each variant names the file
+/// Everything that can go wrong in the recorder (log, simulator, devices). Each variant names the file
 /// and, where there is one, the byte offset or topic, and what to do.
 #[derive(Debug, Error)]
-pub enum LogError {
+pub enum RecorderError {
     /// The file could not be opened or created.
     #[error("{path}: cannot {action}: {source}")]
     Io {
@@ -185,6 +185,14 @@ pub enum LogError {
         #[source]
         source: pipeline::PipelineError,
     },
+    /// A preset or configuration file is wrong.
+    #[error("{path}: {reason}")]
+    Config {
+        /// The file (or built-in preset) at fault.
+        path: String,
+        /// What is wrong, with line and key where the parser knows them.
+        reason: String,
+    },
     /// Recover was asked to overwrite its own input.
     #[error("{path}: recover would overwrite its input; give a different output file")]
     SameFile {
@@ -193,8 +201,8 @@ pub enum LogError {
     },
 }
 
-impl LogError {
-    pub(crate) fn io(path: &str, action: impl Into<String>, source: std::io::Error) -> LogError {
-        LogError::Io { path: path.to_owned(), action: action.into(), source }
+impl RecorderError {
+    pub(crate) fn io(path: &str, action: impl Into<String>, source: std::io::Error) -> RecorderError {
+        RecorderError::Io { path: path.to_owned(), action: action.into(), source }
     }
 }

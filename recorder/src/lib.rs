@@ -34,11 +34,11 @@ mod error;
 mod log;
 pub mod sample;
 
-pub use error::LogError;
+pub use error::RecorderError;
 /// Topic names, schemas and channel metadata of each message family.
 pub use log::topics;
 pub use log::{
-    Block, BlockKind, ChannelInfo, LOG_FORMAT_VERSION, LogEntry, LogIndex, LogMeta, LogReader, LogWriter, RawMessage,
-    ReadOptions, ReadStats, RecoverReport, ScanEnd, SchemaInfo, WriteReport, WriterOptions, encode_payload, recover,
-    thread_cpu_ns,
+    Block, BlockKind, ChannelInfo, Cut, LOG_FORMAT_VERSION, LogEntry, LogIndex, LogMeta, LogReader, LogWriter,
+    RawMessage, ReadOptions, ReadStats, RecoverReport, ScanEnd, SchemaInfo, WriteReport, WriterOptions, encode_payload,
+    recover, thread_cpu_ns,
 };

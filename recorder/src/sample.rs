@@ -69,8 +69,14 @@ pub struct SampleStream {
 }
 
 impl SampleStream {
-    /// Starts a stream.
-    pub fn new(spec: SampleSpec) -> SampleStream {
+    /// Starts a stream; sizes of zero are raised to one.
+    pub fn new(mut spec: SampleSpec) -> SampleStream {
+        spec.cameras = spec.cameras.max(1);
+        spec.fps = spec.fps.max(1);
+        spec.width_px = spec.width_px.max(1);
+        spec.height_px = spec.height_px.max(1);
+        spec.robots_per_team = spec.robots_per_team.max(1);
+        spec.tick_interval = TimeNs(spec.tick_interval.0.max(1_000_000));
         let rng = spec.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
         SampleStream {
             frame_index: vec![0; usize::from(spec.cameras)],
@@ -514,7 +520,7 @@ fn robot_poses(spec: &SampleSpec, t: TimeNs) -> Vec<(Team, u8, f64, f64, f64)> {
 
 fn ball_position(t: TimeNs) -> (f64, f64) {
     let s = t.as_secs_f64();
-    (2000.0 * (0.2 * s).sin(), 1200.0 * (0.13 * s).cos())
+    (2000.0 * libm::sin(0.2 * s), 1200.0 * libm::cos(0.13 * s))
 }
 
 fn disc(data: &mut [u8], w: usize, h: usize, cx: f64, cy: f64, r: f64, rgb: [u8; 3]) {

@@ -5,7 +5,7 @@
 
 use pipeline::{Family, Message, Tick, TimeNs};
 use recorder::sample::{SampleSpec, SampleStream};
-use recorder::{LogEntry, LogError, LogMeta, LogReader, LogWriter, ReadOptions, ScanEnd, WriterOptions};
+use recorder::{LogEntry, LogMeta, LogReader, LogWriter, ReadOptions, RecorderError, ScanEnd, WriterOptions};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -169,20 +169,45 @@ fn a_dropped_writer_still_closes_its_file() {
 }
 
 #[test]
-fn writer_refuses_writes_after_a_failure() {
+fn a_bad_message_is_left_out_and_the_rest_recorded() {
     let (_dir, path) = tmp();
     let writer = LogWriter::create(&path, &LogMeta::new("0.1.0", "t", 1), WriterOptions::default()).unwrap();
     let mut frame = pipeline::CameraFrame::black(0, 0, TimeNs::ZERO, 8, 8);
     frame.data.truncate(5);
     writer.write(LogEntry::at(TimeNs::ZERO, Message::CameraFrame(frame))).unwrap();
-    let tick = || LogEntry::at(TimeNs(1), Message::Tick(Tick { tick_seq: 0, now_ns: TimeNs(1) }));
-    let refused = (0..1000).find_map(|_| {
-        std::thread::sleep(std::time::Duration::from_millis(2));
-        writer.write(tick()).err()
-    });
-    let text = refused.expect("writes are refused once the writer failed").to_string();
-    assert!(text.contains("further writes are refused") && text.contains("needs 192 bytes"), "{text}");
-    assert!(writer.finish().is_err());
+    for tick_seq in 0..10 {
+        writer
+            .write(LogEntry::at(
+                TimeNs(tick_seq as i64),
+                Message::Tick(Tick { tick_seq, now_ns: TimeNs(tick_seq as i64) }),
+            ))
+            .unwrap();
+    }
+    let report = writer.finish().unwrap();
+    assert_eq!((report.rejected, report.messages()), (1, 10));
+    assert!(
+        report.rejected_reasons[0].contains("/camera/0/image")
+            && report.rejected_reasons[0].contains("needs 192 bytes")
+    );
+    let (read, warnings) = read_all(&path, ReadOptions::default());
+    assert_eq!(read.len(), 10);
+    assert!(warnings.is_empty());
+}
+
+#[test]
+fn a_truncated_log_reads_with_a_time_filter() {
+    let (dir, path) = tmp();
+    let written: Vec<LogEntry> = SampleStream::new(small_spec(2000)).collect();
+    write_log(&path, written.clone(), WriterOptions { chunk_bytes: 16 << 10, ..Default::default() });
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let options = ReadOptions { start_ns: Some(TimeNs::from_millis(500)), ..Default::default() };
+    let (read, warnings) = read_all(&cut, options);
+    assert!(warnings.iter().all(|w| w.contains("truncated")), "channels are all known: {warnings:?}");
+    let topics: BTreeSet<String> = read.iter().map(|e| recorder::topics::topic_of(&e.message)).collect();
+    assert!(topics.contains("/world") && topics.contains("/camera/0/image"), "{topics:?}");
+    assert!(read.iter().all(|e| e.receive_ns >= TimeNs::from_millis(500)));
 }
 
 /// Cuts a finished log at every tenth of its length and checks what survives.
@@ -210,7 +235,7 @@ fn truncated_logs_read_up_to_the_last_complete_chunk() {
 
         let fixed = dir.path().join(format!("fixed{tenth}.mcap"));
         let report = recorder::recover(&cut, &fixed, |_, _| {}).unwrap();
-        assert!(report.cut_at.is_some());
+        assert!(report.cut.is_some());
         let (again, warnings) = read_all(&fixed, ReadOptions::default());
         assert!(warnings.is_empty(), "{warnings:?}");
         assert_eq!(again.len() as u64, report.messages());
@@ -280,7 +305,7 @@ fn newer_format_version_is_refused() {
     meta.format_version = 7;
     LogWriter::create(&path, &meta, WriterOptions::default()).unwrap().finish().unwrap();
     let err = LogReader::open(&path, ReadOptions::default()).err().unwrap();
-    assert!(matches!(err, LogError::FormatVersion { found: 7, supported: 1, .. }), "{err}");
+    assert!(matches!(err, RecorderError::FormatVersion { found: 7, supported: 1, .. }), "{err}");
 }
 
 #[test]
@@ -339,11 +364,7 @@ fn the_mcap_crate_reads_our_files_with_their_index() {
     // Every chunk through its index, every message through its message index.
     let mut via_index = 0;
     for chunk in &summary.chunk_indexes {
-        if chunk.message_index_offsets.is_empty() {
-            // The opening chunk holds only schemas and channels.
-            assert_eq!(chunk.chunk_start_offset, summary.chunk_indexes[0].chunk_start_offset);
-            continue;
-        }
+        assert!(!chunk.message_index_offsets.is_empty(), "every chunk holds messages");
         let indexes = summary.read_message_indexes(&bytes, chunk).unwrap_or_else(|e| panic!("{chunk:?}: {e}"));
         for entries in indexes.values() {
             for entry in entries {
@@ -367,8 +388,14 @@ fn the_mcap_crate_reads_our_files_with_their_index() {
 fn same_input_gives_the_same_file_bytes() {
     let (dir, path) = tmp();
     let other = dir.path().join("again.mcap");
-    write_log(&path, SampleStream::new(small_spec(500)), WriterOptions { chunk_bytes: 8 << 10, ..Default::default() });
-    write_log(&other, SampleStream::new(small_spec(500)), WriterOptions { chunk_bytes: 8 << 10, ..Default::default() });
+    // Idle flushes follow the wall clock; with them out of reach the bytes depend on the input alone.
+    let options = || WriterOptions {
+        chunk_bytes: 8 << 10,
+        idle_flush: std::time::Duration::from_secs(3600),
+        ..Default::default()
+    };
+    write_log(&path, SampleStream::new(small_spec(500)), options());
+    write_log(&other, SampleStream::new(small_spec(500)), options());
     assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(&other).unwrap(), "parallel compression keeps chunk order");
 }
 

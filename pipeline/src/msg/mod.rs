@@ -204,6 +204,7 @@ impl Message {
     /// Appends the message as JSON to `out` (every family but camera frames).
     pub fn write_json(&self, out: &mut Vec<u8>) -> Result<(), PipelineError> {
         let family = self.family();
+        let start = out.len();
         let result = match self {
             Message::CameraFrame(_) => return Err(PipelineError::FrameIsNotJson),
             Message::Detections(m) => serde_json::to_writer(&mut *out, m),
@@ -216,7 +217,19 @@ impl Message {
             Message::SimTruth(m) => serde_json::to_writer(&mut *out, m),
             Message::Timing(m) => serde_json::to_writer(&mut *out, m),
         };
-        result.map_err(|source| PipelineError::Json { family: family.schema_name(), version: family.version(), source })
+        result.map_err(|source| PipelineError::Json {
+            family: family.schema_name(),
+            version: family.version(),
+            source,
+        })?;
+        // JSON has no NaN or infinity: serde_json writes them as null, which
+        // would not read back. Optional fields write null too, so only then check.
+        let written = &out[start..];
+        if written.windows(4).any(|w| w == b"null") && Message::from_json(family, written).is_err() {
+            out.truncate(start);
+            return Err(PipelineError::NotFinite { family: family.schema_name() });
+        }
+        Ok(())
     }
 
     /// Reads a JSON message of the given family.
@@ -288,6 +301,26 @@ mod tests {
             let back = Message::from_json(Family::Commands, &m.to_json().unwrap()).unwrap();
             proptest::prop_assert_eq!(back, m);
         }
+    }
+
+    #[test]
+    fn non_finite_numbers_are_refused_not_written_as_null() {
+        let m = Message::Tick(Tick { tick_seq: 1, now_ns: crate::TimeNs(5) });
+        assert!(m.to_json().is_ok());
+        let bad = Message::Commands(RobotCommands {
+            now_ns: crate::TimeNs(1),
+            commands: vec![RobotCommand {
+                robot_id: 0,
+                forward_mm_per_s: f64::NAN,
+                left_mm_per_s: 0.0,
+                omega_rad_per_s: 0.0,
+                kick_mm_per_s: 0.0,
+                dribble: false,
+                path: vec![],
+            }],
+        });
+        let err = bad.to_json().unwrap_err().to_string();
+        assert!(err.contains("NaN or infinite") && err.contains("wingers.RobotCommands"), "{err}");
     }
 
     #[test]

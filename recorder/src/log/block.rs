@@ -3,7 +3,7 @@
 
 use super::records::{self, MessageHeader};
 use super::scan::{Block, BlockKind, ChannelInfo, MAX_RECORD_BYTES, SchemaInfo};
-use crate::LogError;
+use crate::RecorderError;
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
 
@@ -16,12 +16,12 @@ pub(crate) enum Item {
 
 /// Reads the block's record from `src` and returns what it holds, in order.
 /// A chunk that fails its CRC or does not decompress is a `CorruptChunk`.
-pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block) -> Result<Vec<Item>, LogError> {
+pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block) -> Result<Vec<Item>, RecorderError> {
     let mut record = vec![0u8; block.body_len as usize];
     src.seek(SeekFrom::Start(block.offset + 9))
         .and_then(|_| src.read_exact(&mut record))
-        .map_err(|e| LogError::io(path, format!("read the record at byte {} of", block.offset), e))?;
-    let corrupt = |reason: String| LogError::CorruptChunk {
+        .map_err(|e| RecorderError::io(path, format!("read the record at byte {} of", block.offset), e))?;
+    let corrupt = |reason: String| RecorderError::CorruptChunk {
         path: path.to_owned(),
         offset: block.offset,
         start_ns: block.start_ns,
@@ -31,7 +31,7 @@ pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block)
     match &block.kind {
         BlockKind::Message => {
             let mut items = Vec::with_capacity(1);
-            push_record(&mut items, 0x05, &record).map_err(|reason| LogError::BadRecord {
+            push_record(&mut items, 0x05, &record).map_err(|reason| RecorderError::BadRecord {
                 path: path.to_owned(),
                 offset: block.offset,
                 reason,

@@ -9,10 +9,9 @@
 //! is the sealing order. Records follow the MCAP specification; the
 //! library's own reader and Python's `mcap` read them back in the tests.
 
-use crate::LogError;
+use crate::RecorderError;
 use crossbeam_channel::{Receiver, Sender, bounded};
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -146,8 +145,8 @@ struct Statistics {
     per_channel: BTreeMap<u16, u64>,
 }
 
-/// What the file thread hands back: the file, its length and its own CPU time.
-type Finished = (File, u64, u64);
+/// What the file thread hands back: the output, its length and its own CPU time.
+type Finished<W> = (W, u64, u64);
 
 /// How the writer compresses.
 #[derive(Debug, Clone)]
@@ -174,7 +173,7 @@ impl Failure {
 }
 
 /// The writer-thread side of the chunked writer.
-pub(crate) struct ChunkedWriter {
+pub(crate) struct ChunkedWriter<W: Write + Send + 'static> {
     path: String,
     options: ChunkOptions,
     open: Option<OpenChunk>,
@@ -185,25 +184,32 @@ pub(crate) struct ChunkedWriter {
     to_workers: Option<Sender<SealedChunk>>,
     to_sink: Sender<SinkItem>,
     recycle: Receiver<Vec<u8>>,
+    permits: Receiver<()>,
     workers: Vec<JoinHandle<u64>>,
-    sink: Option<JoinHandle<Result<Finished, String>>>,
+    sink: Option<JoinHandle<Result<Finished<W>, String>>>,
     failure: Arc<Failure>,
 }
 
-impl ChunkedWriter {
+impl<W: Write + Send + 'static> ChunkedWriter<W> {
     /// Starts a file: magic and header go out at once.
-    pub(crate) fn create(mut file: File, path: &str, options: ChunkOptions) -> Result<ChunkedWriter, LogError> {
+    pub(crate) fn create(mut file: W, path: &str, options: ChunkOptions) -> Result<ChunkedWriter<W>, RecorderError> {
         let mut head = MAGIC.to_vec();
         record(&mut head, op::HEADER, |r| {
             r.str(&options.profile).str(&options.library);
         });
-        file.write_all(&head).map_err(|e| LogError::io(path, "write the header of", e))?;
+        file.write_all(&head).map_err(|e| RecorderError::io(path, "write the header of", e))?;
 
         let failure = Arc::new(Failure { failed: AtomicBool::new(false), first: Mutex::new(None) });
         let workers_n = options.workers.max(1);
         let (to_workers, worker_rx) = bounded::<SealedChunk>(workers_n * 2);
         let (to_sink, sink_rx) = bounded::<SinkItem>(workers_n * 2 + 4);
         let (recycle_tx, recycle) = bounded::<Vec<u8>>(workers_n * 2 + 4);
+        // Items in flight between sealing and the disk; the sink hands each permit back.
+        let in_flight = workers_n * 2 + 4;
+        let (permit_tx, permits) = bounded::<()>(in_flight);
+        for _ in 0..in_flight {
+            let _ = permit_tx.send(());
+        }
         let mut workers = Vec::new();
         for i in 0..workers_n {
             let rx = worker_rx.clone();
@@ -214,10 +220,11 @@ impl ChunkedWriter {
                 .name(format!("log-zstd-{i}"))
                 .spawn(move || {
                     let cpu = super::writer::thread_cpu_ns();
+                    let _guard = PanicGuard(&failure, "a compression thread");
                     compress_worker(rx, tx, level, &failure);
                     super::writer::thread_cpu_ns().saturating_sub(cpu)
                 })
-                .map_err(|e| LogError::io(path, "start a compression thread for", e))?;
+                .map_err(|e| RecorderError::io(path, "start a compression thread for", e))?;
             workers.push(worker);
         }
         let sink_failure = Arc::clone(&failure);
@@ -226,10 +233,11 @@ impl ChunkedWriter {
             .name("log-sink".into())
             .spawn(move || {
                 let cpu = super::writer::thread_cpu_ns();
-                let (file, len) = sink(file, start_offset, sink_rx, recycle_tx, &sink_failure)?;
+                let _guard = PanicGuard(&sink_failure, "the file thread");
+                let (file, len) = sink(file, start_offset, sink_rx, recycle_tx, permit_tx, &sink_failure)?;
                 Ok((file, len, super::writer::thread_cpu_ns().saturating_sub(cpu)))
             })
-            .map_err(|e| LogError::io(path, "start the file thread for", e))?;
+            .map_err(|e| RecorderError::io(path, "start the file thread for", e))?;
         Ok(ChunkedWriter {
             path: path.to_owned(),
             options,
@@ -241,18 +249,19 @@ impl ChunkedWriter {
             to_workers: Some(to_workers),
             to_sink,
             recycle,
+            permits,
             workers,
             sink: Some(sink),
             failure,
         })
     }
 
-    fn failed(&self) -> Option<LogError> {
+    fn failed(&self) -> Option<RecorderError> {
         if !self.failure.failed.load(Ordering::Acquire) {
             return None;
         }
         let reason = self.failure.first.lock().ok().and_then(|f| f.clone()).unwrap_or_default();
-        Some(LogError::WriterFailed { path: self.path.clone(), reason })
+        Some(RecorderError::WriterFailed { path: self.path.clone(), reason })
     }
 
     fn chunk(&mut self) -> &mut OpenChunk {
@@ -266,36 +275,67 @@ impl ChunkedWriter {
         })
     }
 
-    /// Adds a schema with the next free id; its record goes into the open chunk.
-    pub(crate) fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> u16 {
+    /// Adds a schema with the next free id. Its record goes out between
+    /// chunks, ahead of the chunk that first uses it, so a reader of a
+    /// truncated file knows every schema and channel before any message.
+    pub(crate) fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, RecorderError> {
         let id = self.schemas.len() as u16 + 1;
         let mut rec = Vec::new();
         record(&mut rec, op::SCHEMA, |r| {
             r.u16(id).str(name).str(encoding).bytes32(data);
         });
-        self.chunk().records.extend_from_slice(&rec);
+        self.send_loose(rec.clone(), None)?;
         self.schemas.insert(id, rec);
         self.stats.schemas += 1;
-        id
+        Ok(id)
     }
 
-    /// Adds a channel with the next free id; its record goes into the open chunk.
+    /// Adds a channel with the next free id; its record goes out like a schema's.
     pub(crate) fn add_channel(
         &mut self,
         schema_id: u16,
         topic: &str,
         encoding: &str,
         metadata: &BTreeMap<String, String>,
-    ) -> u16 {
+    ) -> Result<u16, RecorderError> {
         let id = self.channels.len() as u16;
         let mut rec = Vec::new();
         record(&mut rec, op::CHANNEL, |r| {
             r.u16(id).u16(schema_id).str(topic).str(encoding).string_map(metadata);
         });
-        self.chunk().records.extend_from_slice(&rec);
+        self.send_loose(rec.clone(), None)?;
         self.channels.insert(id, rec);
         self.stats.channels += 1;
-        id
+        Ok(id)
+    }
+
+    fn send_loose(&mut self, bytes: Vec<u8>, metadata_name: Option<String>) -> Result<(), RecorderError> {
+        self.take_permit()?;
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        self.to_sink
+            .send(SinkItem::Loose { seq, bytes, metadata_name })
+            .map_err(|_| self.failed().unwrap_or_else(|| self.gone()))
+    }
+
+    /// Waits for room in the pipeline of chunks between here and the disk,
+    /// so a slow worker or disk holds back the writer instead of filling memory.
+    fn take_permit(&self) -> Result<(), RecorderError> {
+        loop {
+            match self.permits.recv_timeout(std::time::Duration::from_millis(100)) {
+                Ok(()) => return Ok(()),
+                Err(_) => {
+                    if let Some(e) = self.failed() {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Whether a chunk is open (has records not yet sealed).
+    pub(crate) fn has_open_chunk(&self) -> bool {
+        self.open.is_some()
     }
 
     /// Appends a message; `payload` writes its bytes straight into the chunk.
@@ -303,10 +343,10 @@ impl ChunkedWriter {
         &mut self,
         channel_id: u16,
         sequence: u32,
-        log_time: u64,
-        publish_time: u64,
+        log_time_ns: u64,
+        publish_time_ns: u64,
         payload: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
-    ) -> Result<Result<u64, E>, LogError> {
+    ) -> Result<Result<u64, E>, RecorderError> {
         if let Some(e) = self.failed() {
             return Err(e);
         }
@@ -314,7 +354,7 @@ impl ChunkedWriter {
         let offset = chunk.records.len();
         let mut r = Rec(&mut chunk.records);
         let at = r.open(op::MESSAGE);
-        r.u16(channel_id).u32(sequence).u64(log_time).u64(publish_time);
+        r.u16(channel_id).u32(sequence).u64(log_time_ns).u64(publish_time_ns);
         let payload_at = chunk.records.len();
         if let Err(e) = payload(&mut chunk.records) {
             chunk.records.truncate(offset);
@@ -323,22 +363,22 @@ impl ChunkedWriter {
         let payload_len = (chunk.records.len() - payload_at) as u64;
         Rec(&mut chunk.records).close(at);
         if chunk.messages == 0 {
-            chunk.start_ns = log_time;
-            chunk.end_ns = log_time;
+            chunk.start_ns = log_time_ns;
+            chunk.end_ns = log_time_ns;
         }
-        chunk.start_ns = chunk.start_ns.min(log_time);
-        chunk.end_ns = chunk.end_ns.max(log_time);
+        chunk.start_ns = chunk.start_ns.min(log_time_ns);
+        chunk.end_ns = chunk.end_ns.max(log_time_ns);
         chunk.messages += 1;
-        chunk.index.entry(channel_id).or_default().push((log_time, offset as u64));
+        chunk.index.entry(channel_id).or_default().push((log_time_ns, offset as u64));
         let full = chunk.records.len() as u64 >= self.options.chunk_bytes;
         let s = &mut self.stats;
         if s.messages == 0 {
-            s.start_ns = log_time;
-            s.end_ns = log_time;
+            s.start_ns = log_time_ns;
+            s.end_ns = log_time_ns;
         }
         s.messages += 1;
-        s.start_ns = s.start_ns.min(log_time);
-        s.end_ns = s.end_ns.max(log_time);
+        s.start_ns = s.start_ns.min(log_time_ns);
+        s.end_ns = s.end_ns.max(log_time_ns);
         *s.per_channel.entry(channel_id).or_insert(0) += 1;
         if full {
             self.seal()?;
@@ -347,8 +387,12 @@ impl ChunkedWriter {
     }
 
     /// Closes the open chunk (if any) and sends it to be compressed.
-    pub(crate) fn seal(&mut self) -> Result<(), LogError> {
+    pub(crate) fn seal(&mut self) -> Result<(), RecorderError> {
         let Some(chunk) = self.open.take() else { return Ok(()) };
+        if chunk.records.is_empty() {
+            return Ok(());
+        }
+        self.take_permit()?;
         let seq = self.next_seq;
         self.next_seq += 1;
         self.stats.chunks += 1;
@@ -359,28 +403,24 @@ impl ChunkedWriter {
         Ok(())
     }
 
-    fn gone(&self) -> LogError {
-        LogError::WriterFailed { path: self.path.clone(), reason: "the compression threads stopped".into() }
+    fn gone(&self) -> RecorderError {
+        RecorderError::WriterFailed { path: self.path.clone(), reason: "the compression threads stopped".into() }
     }
 
     /// Writes a metadata record after everything written so far.
-    pub(crate) fn write_metadata(&mut self, name: &str, map: &BTreeMap<String, String>) -> Result<(), LogError> {
+    pub(crate) fn write_metadata(&mut self, name: &str, map: &BTreeMap<String, String>) -> Result<(), RecorderError> {
         self.seal()?;
         let mut bytes = Vec::new();
         record(&mut bytes, op::METADATA, |r| {
             r.str(name).string_map(map);
         });
-        let seq = self.next_seq;
-        self.next_seq += 1;
         self.stats.metadata += 1;
-        self.to_sink
-            .send(SinkItem::Loose { seq, bytes, metadata_name: Some(name.to_owned()) })
-            .map_err(|_| self.failed().unwrap_or_else(|| self.gone()))
+        self.send_loose(bytes, Some(name.to_owned()))
     }
 
     /// Seals the last chunk, waits for every thread and writes the summary and
     /// footer. Returns the file, its length and the CPU time of the helper threads.
-    pub(crate) fn finish(mut self) -> Result<(File, u64, u64), LogError> {
+    pub(crate) fn finish(mut self) -> Result<Finished<W>, RecorderError> {
         self.seal()?;
         let mut schemas = Vec::new();
         for rec in self.schemas.values() {
@@ -394,12 +434,15 @@ impl ChunkedWriter {
         drop(self.to_workers.take());
         let mut helper_cpu_ns = 0;
         for w in self.workers.drain(..) {
-            helper_cpu_ns += w.join().unwrap_or(0);
+            match w.join() {
+                Ok(cpu_ns) => helper_cpu_ns += cpu_ns,
+                Err(_) => self.failure.set("a compression thread panicked".into()),
+            }
         }
         let sent = self.to_sink.send(SinkItem::Finish { seq: self.next_seq, summary });
         let sink = self.sink.take().ok_or_else(|| self.gone())?;
         drop(std::mem::replace(&mut self.to_sink, bounded(1).0));
-        let result = sink.join().map_err(|_| LogError::WriterFailed {
+        let result = sink.join().map_err(|_| RecorderError::WriterFailed {
             path: self.path.clone(),
             reason: "the file thread panicked".into(),
         })?;
@@ -407,17 +450,34 @@ impl ChunkedWriter {
             return Err(self.gone());
         }
         let (file, len, sink_cpu_ns) =
-            result.map_err(|reason| LogError::WriterFailed { path: self.path.clone(), reason })?;
+            result.map_err(|reason| RecorderError::WriterFailed { path: self.path.clone(), reason })?;
         Ok((file, len, helper_cpu_ns + sink_cpu_ns))
     }
 }
 
-impl Drop for ChunkedWriter {
+impl<W: Write + Send + 'static> Drop for ChunkedWriter<W> {
     fn drop(&mut self) {
-        // Unfinished (an error path): stop the threads; the file stays as far as it got.
+        // Unfinished (an error path): let every thread write what it has and stop;
+        // the file keeps the chunks that reached the sink, as after a crash.
         drop(self.to_workers.take());
         for w in self.workers.drain(..) {
             let _ = w.join();
+        }
+        drop(std::mem::replace(&mut self.to_sink, bounded(1).0));
+        if let Some(sink) = self.sink.take() {
+            let _ = sink.join();
+        }
+    }
+}
+
+/// Marks the writer failed if the thread holding it panics, so nobody waits
+/// for a chunk that will never come.
+struct PanicGuard<'a>(&'a Failure, &'static str);
+
+impl Drop for PanicGuard<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.set(format!("{} panicked", self.1));
         }
     }
 }
@@ -477,13 +537,14 @@ fn compress_worker(rx: Receiver<SealedChunk>, tx: Sender<SinkItem>, level: i32, 
     }
 }
 
-fn sink(
-    mut file: File,
+fn sink<W: Write>(
+    mut file: W,
     mut offset: u64,
     rx: Receiver<SinkItem>,
     recycle: Sender<Vec<u8>>,
+    permits: Sender<()>,
     failure: &Failure,
-) -> Result<(File, u64), String> {
+) -> Result<(W, u64), String> {
     let mut waiting: BTreeMap<u64, SinkItem> = BTreeMap::new();
     let mut next = 0u64;
     let mut chunk_index: Vec<ChunkIndexEntry> = Vec::new();
@@ -499,6 +560,9 @@ fn sink(
         waiting.insert(seq, item);
         while let Some(item) = waiting.remove(&next) {
             next += 1;
+            if !matches!(item, SinkItem::Finish { .. }) {
+                let _ = permits.try_send(());
+            }
             match item {
                 SinkItem::Chunk { bytes, mut entry, recycled, .. } => {
                     file.write_all(&bytes).map_err(|e| fail(format!("writing a chunk at byte {offset}: {e}")))?;
@@ -519,7 +583,9 @@ fn sink(
                 }
                 SinkItem::Finish { summary, .. } => {
                     let tail = summary_and_footer(offset, &summary, &chunk_index, &metadata_index);
-                    file.write_all(&tail).map_err(|e| fail(format!("writing the summary at byte {offset}: {e}")))?;
+                    file.write_all(&tail)
+                        .and_then(|()| file.flush())
+                        .map_err(|e| fail(format!("writing the summary at byte {offset}: {e}")))?;
                     offset += tail.len() as u64;
                     return Ok((file, offset));
                 }
@@ -597,4 +663,59 @@ fn summary_and_footer(
     });
     out.extend_from_slice(MAGIC);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Accepts `left` bytes, then fails as a full disk does.
+    struct FillsUp {
+        left: usize,
+    }
+
+    impl Write for FillsUp {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            if buf.len() > self.left {
+                return Err(std::io::Error::from_raw_os_error(28)); // ENOSPC
+            }
+            self.left -= buf.len();
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn options() -> ChunkOptions {
+        ChunkOptions { chunk_bytes: 4096, zstd_level: 1, workers: 2, profile: "t".into(), library: "t".into() }
+    }
+
+    #[test]
+    fn a_full_disk_fails_the_writer_and_later_writes_are_refused() {
+        let mut w = ChunkedWriter::create(FillsUp { left: 20_000 }, "full.mcap", options()).unwrap();
+        let schema = w.add_schema("s", "jsonschema", b"{}").unwrap();
+        let channel = w.add_channel(schema, "/t", "json", &BTreeMap::new()).unwrap();
+        let noise: Vec<u8> = (0..3000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+        let refused = (0..10_000u64).find_map(|i| {
+            w.write_message(channel, 0, i, i, |b| {
+                b.extend_from_slice(&noise);
+                Ok::<(), ()>(())
+            })
+            .err()
+        });
+        let err = refused.expect("writes are refused after the disk filled").to_string();
+        assert!(err.contains("full.mcap") && err.contains("No space left"), "{err}");
+        assert!(w.finish().is_err());
+    }
+
+    #[test]
+    fn empty_writer_finishes_with_summary_and_footer() {
+        let w = ChunkedWriter::create(Vec::new(), "mem.mcap", options()).unwrap();
+        let (bytes, len, _) = w.finish().unwrap();
+        assert_eq!(bytes.len() as u64, len);
+        assert!(bytes.ends_with(MAGIC) && bytes.starts_with(MAGIC));
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.stats.unwrap().message_count, 0);
+    }
 }

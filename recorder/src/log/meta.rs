@@ -1,6 +1,6 @@
 //! The `wingers` metadata record: what a log needs to be re-run with nothing else.
 
-use crate::LogError;
+use crate::RecorderError;
 use std::collections::BTreeMap;
 
 /// The log format version this build writes, and the newest it reads.
@@ -56,12 +56,12 @@ impl LogMeta {
     }
 
     /// From an MCAP metadata record's map; checks the format version.
-    pub fn from_map(path: &str, map: &BTreeMap<String, String>) -> Result<LogMeta, LogError> {
-        let bad = |reason: String| LogError::BadMetadata { path: path.to_owned(), reason };
+    pub fn from_map(path: &str, map: &BTreeMap<String, String>) -> Result<LogMeta, RecorderError> {
+        let bad = |reason: String| RecorderError::BadMetadata { path: path.to_owned(), reason };
         let get = |key: &str| map.get(key).cloned().ok_or_else(|| bad(format!("key `{key}` is missing")));
         let format_version: u32 = get("format_version")?.parse().map_err(|e| bad(format!("format_version: {e}")))?;
         if format_version > LOG_FORMAT_VERSION || format_version == 0 {
-            return Err(LogError::FormatVersion {
+            return Err(RecorderError::FormatVersion {
                 path: path.to_owned(),
                 found: format_version,
                 supported: LOG_FORMAT_VERSION,

@@ -13,7 +13,7 @@ mod writer;
 
 pub use meta::{LOG_FORMAT_VERSION, LogMeta};
 pub use reader::{LogReader, RawMessage, ReadOptions, ReadStats};
-pub use recover::{RecoverReport, recover};
+pub use recover::{Cut, RecoverReport, recover};
 pub use scan::{Block, BlockKind, ChannelInfo, LogIndex, ScanEnd, SchemaInfo};
 pub use writer::{LogEntry, LogWriter, WriteReport, WriterOptions, thread_cpu_ns};
 

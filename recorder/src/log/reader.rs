@@ -13,7 +13,7 @@ use super::meta::{LogMeta, METADATA_NAME};
 use super::scan::{ChannelInfo, LogIndex, ScanEnd, SchemaInfo, scan};
 use super::topics::VERSION_KEY;
 use super::writer::LogEntry;
-use crate::LogError;
+use crate::RecorderError;
 use pipeline::{Family, TimeNs};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
@@ -83,19 +83,19 @@ pub struct ReadStats {
 }
 
 struct Pending {
-    log_time: u64,
+    log_time_ns: u64,
     rank: usize,
     item_seq: usize,
     channel_id: u16,
     sequence: u32,
-    publish_time: u64,
+    publish_time_ns: u64,
     data: Vec<u8>,
     block_offset: u64,
 }
 
 impl Pending {
     fn key(&self) -> (u64, usize, usize) {
-        (self.log_time, self.rank, self.item_seq)
+        (self.log_time_ns, self.rank, self.item_seq)
     }
 }
 
@@ -132,7 +132,7 @@ pub struct LogReader<R> {
     order: Vec<usize>,
     next_rank: usize,
     heap: BinaryHeap<Reverse<Pending>>,
-    warnings: Vec<LogError>,
+    warnings: Vec<RecorderError>,
     warned_channels: BTreeSet<u16>,
     stats: ReadStats,
     failed: bool,
@@ -140,17 +140,18 @@ pub struct LogReader<R> {
 
 impl LogReader<BufReader<File>> {
     /// Opens a log file.
-    pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, LogError> {
+    pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, RecorderError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let file = File::open(path).map_err(|e| LogError::io(&name, "open", e))?;
-        LogReader::new(BufReader::with_capacity(1 << 20, file), &name, options)
+        let file = File::open(path).map_err(|e| RecorderError::io(&name, "open", e))?;
+        // A small buffer: the scan seeks once per chunk, and each seek discards it.
+        LogReader::new(BufReader::with_capacity(16 << 10, file), &name, options)
     }
 }
 
 impl<R: Read + Seek> LogReader<R> {
     /// Reads a log from any seekable source; `name` names it in errors.
-    pub fn new(mut src: R, name: &str, options: ReadOptions) -> Result<Self, LogError> {
+    pub fn new(mut src: R, name: &str, options: ReadOptions) -> Result<Self, RecorderError> {
         let index = scan(&mut src, name)?;
         let meta = match index.metadata.iter().find(|m| m.name == METADATA_NAME) {
             Some(m) => Some(LogMeta::from_map(name, &m.metadata)?),
@@ -162,7 +163,7 @@ impl<R: Read + Seek> LogReader<R> {
         order.sort_by_key(|&i| (index.blocks[i].start_ns, index.blocks[i].offset));
         let mut warnings = Vec::new();
         if let ScanEnd::Truncated { offset, reason } = &index.end {
-            warnings.push(LogError::Truncated {
+            warnings.push(RecorderError::Truncated {
                 chunks_before: index.blocks.len(),
                 path: name.to_owned(),
                 offset: *offset,
@@ -199,7 +200,7 @@ impl<R: Read + Seek> LogReader<R> {
     }
 
     /// Damage found so far: truncation, corrupt chunks, skipped topics.
-    pub fn warnings(&self) -> &[LogError] {
+    pub fn warnings(&self) -> &[RecorderError] {
         &self.warnings
     }
 
@@ -218,14 +219,14 @@ impl<R: Read + Seek> LogReader<R> {
         &self.schemas
     }
 
-    fn load_next_block(&mut self) -> Result<(), LogError> {
+    fn load_next_block(&mut self) -> Result<(), RecorderError> {
         let rank = self.next_rank;
         self.next_rank += 1;
         let block = &self.index.blocks[self.order[rank]];
         let block_offset = block.offset;
         let items = match load_block(&mut self.src, &self.path, block) {
             Ok(items) => items,
-            Err(e @ (LogError::CorruptChunk { .. } | LogError::BadRecord { .. })) => {
+            Err(e @ (RecorderError::CorruptChunk { .. } | RecorderError::BadRecord { .. })) => {
                 self.stats.blocks_corrupt += 1;
                 self.warnings.push(e);
                 return Ok(());
@@ -242,7 +243,7 @@ impl<R: Read + Seek> LogReader<R> {
                     self.channels.insert(c.channel_id, c);
                 }
                 Item::Message { header, data } => {
-                    if !self.options.wants_time(header.log_time) {
+                    if !self.options.wants_time(header.log_time_ns) {
                         continue;
                     }
                     if let Some(c) = self.channels.get(&header.channel_id)
@@ -251,12 +252,12 @@ impl<R: Read + Seek> LogReader<R> {
                         continue;
                     }
                     self.heap.push(Reverse(Pending {
-                        log_time: header.log_time,
+                        log_time_ns: header.log_time_ns,
                         rank,
                         item_seq,
                         channel_id: header.channel_id,
                         sequence: header.sequence,
-                        publish_time: header.publish_time,
+                        publish_time_ns: header.publish_time_ns,
                         data,
                         block_offset,
                     }));
@@ -267,7 +268,7 @@ impl<R: Read + Seek> LogReader<R> {
     }
 
     /// The next message in log-time order, undecoded.
-    pub fn next_raw(&mut self) -> Option<Result<RawMessage, LogError>> {
+    pub fn next_raw(&mut self) -> Option<Result<RawMessage, RecorderError>> {
         if self.failed {
             return None;
         }
@@ -276,7 +277,7 @@ impl<R: Read + Seek> LogReader<R> {
                 && self
                     .heap
                     .peek()
-                    .is_none_or(|Reverse(p)| self.index.blocks[self.order[self.next_rank]].start_ns <= p.log_time)
+                    .is_none_or(|Reverse(p)| self.index.blocks[self.order[self.next_rank]].start_ns <= p.log_time_ns)
             {
                 if let Err(e) = self.load_next_block() {
                     self.failed = true;
@@ -285,28 +286,18 @@ impl<R: Read + Seek> LogReader<R> {
             }
             self.stats.peak_pending = self.stats.peak_pending.max(self.heap.len() as u64);
             let Reverse(p) = self.heap.pop()?;
-            let channel = match self.channels.get(&p.channel_id) {
-                Some(c) => Arc::clone(c),
-                None if self.next_rank < self.order.len() => {
-                    // Its channel record may sit in a block not yet loaded; look ahead once.
-                    self.heap.push(Reverse(p));
-                    if let Err(e) = self.load_next_block() {
-                        self.failed = true;
-                        return Some(Err(e));
-                    }
-                    continue;
+            // Writers put channel records ahead of their messages, outside chunks,
+            // so a channel still unknown here was lost with damaged data.
+            let Some(channel) = self.channels.get(&p.channel_id).cloned() else {
+                self.stats.messages_skipped += 1;
+                if self.warned_channels.insert(p.channel_id) {
+                    self.warnings.push(RecorderError::UnknownChannel {
+                        path: self.path.clone(),
+                        offset: p.block_offset,
+                        channel_id: p.channel_id,
+                    });
                 }
-                None => {
-                    self.stats.messages_skipped += 1;
-                    if self.warned_channels.insert(p.channel_id) {
-                        self.warnings.push(LogError::UnknownChannel {
-                            path: self.path.clone(),
-                            offset: p.block_offset,
-                            channel_id: p.channel_id,
-                        });
-                    }
-                    continue;
-                }
+                continue;
             };
             if !self.options.wants_topic(&channel.topic) {
                 continue;
@@ -316,8 +307,8 @@ impl<R: Read + Seek> LogReader<R> {
                 schema: self.schemas.get(&channel.schema_id).cloned(),
                 channel,
                 sequence: p.sequence,
-                log_time_ns: p.log_time,
-                publish_time_ns: p.publish_time,
+                log_time_ns: p.log_time_ns,
+                publish_time_ns: p.publish_time_ns,
                 data: p.data,
                 block_offset: p.block_offset,
             }));
@@ -326,11 +317,11 @@ impl<R: Read + Seek> LogReader<R> {
 
     /// Decodes a raw message into a typed entry. `Ok(None)` for topics whose
     /// schema is not a wingers family (warned about once per topic).
-    pub fn decode(&mut self, raw: RawMessage) -> Result<Option<LogEntry>, LogError> {
+    pub fn decode(&mut self, raw: RawMessage) -> Result<Option<LogEntry>, RecorderError> {
         let schema_name = raw.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
         let Some(family) = Family::from_schema_name(schema_name) else {
             if self.warned_channels.insert(raw.channel.channel_id) {
-                self.warnings.push(LogError::UnknownSchema {
+                self.warnings.push(RecorderError::UnknownSchema {
                     path: self.path.clone(),
                     topic: raw.channel.topic.clone(),
                     schema: schema_name.to_owned(),
@@ -344,7 +335,7 @@ impl<R: Read + Seek> LogReader<R> {
             let found = raw.channel.metadata.get(VERSION_KEY).map(String::as_str).unwrap_or("none");
             if found != family.version().to_string() {
                 if self.warned_channels.insert(raw.channel.channel_id) {
-                    self.warnings.push(LogError::TopicVersion {
+                    self.warnings.push(RecorderError::TopicVersion {
                         path: self.path.clone(),
                         topic: raw.channel.topic.clone(),
                         schema: schema_name.to_owned(),
@@ -364,7 +355,7 @@ impl<R: Read + Seek> LogReader<R> {
             })),
             Err(reason) => {
                 self.stats.messages_skipped += 1;
-                Err(LogError::Decode {
+                Err(RecorderError::Decode {
                     path: self.path.clone(),
                     topic: raw.channel.topic.clone(),
                     log_time_ns: raw.log_time_ns,
@@ -377,7 +368,7 @@ impl<R: Read + Seek> LogReader<R> {
 }
 
 impl<R: Read + Seek> Iterator for LogReader<R> {
-    type Item = Result<LogEntry, LogError>;
+    type Item = Result<LogEntry, RecorderError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {

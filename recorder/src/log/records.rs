@@ -115,8 +115,8 @@ pub(crate) fn metadata(body: &[u8]) -> Result<(String, BTreeMap<String, String>)
 pub(crate) struct MessageHeader {
     pub channel_id: u16,
     pub sequence: u32,
-    pub log_time: u64,
-    pub publish_time: u64,
+    pub log_time_ns: u64,
+    pub publish_time_ns: u64,
 }
 
 /// Message record: header and payload.
@@ -125,8 +125,8 @@ pub(crate) fn message(body: &[u8]) -> Result<(MessageHeader, &[u8]), String> {
     let header = MessageHeader {
         channel_id: f.u16("message channel id")?,
         sequence: f.u32("message sequence")?,
-        log_time: f.u64("message log time")?,
-        publish_time: f.u64("message publish time")?,
+        log_time_ns: f.u64("message log time")?,
+        publish_time_ns: f.u64("message publish time")?,
     };
     Ok((header, f.rest()))
 }
@@ -183,7 +183,7 @@ mod tests {
         body.extend_from_slice(&9u64.to_le_bytes());
         body.extend_from_slice(b"payload");
         let (h, data) = message(&body).unwrap();
-        assert_eq!((h.channel_id, h.sequence, h.log_time, h.publish_time, data), (7, 3, 10, 9, &b"payload"[..]));
+        assert_eq!((h.channel_id, h.sequence, h.log_time_ns, h.publish_time_ns, data), (7, 3, 10, 9, &b"payload"[..]));
         assert!(message(&body[..10]).unwrap_err().contains("message log time"));
         assert!(chunk(&body).is_err());
     }

@@ -3,12 +3,21 @@
 use super::block::{Item, load_block};
 use super::scan::{ChannelInfo, ScanEnd, SchemaInfo, scan};
 use super::writer::WriterOptions;
-use crate::LogError;
+use crate::RecorderError;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::{BufReader, BufWriter};
 use std::path::Path;
 use std::sync::Arc;
+
+/// Where a damaged input stops being readable.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Cut {
+    /// First byte that is not part of a complete record.
+    pub offset: u64,
+    /// What is wrong there.
+    pub reason: String,
+}
 
 /// What a recovery kept and what it could not.
 #[derive(Debug, Default)]
@@ -22,11 +31,11 @@ pub struct RecoverReport {
     /// Log time of the latest message kept.
     pub last_log_time_ns: Option<u64>,
     /// Where the input stopped being readable, if it did.
-    pub cut_at: Option<(u64, String)>,
+    pub cut: Option<Cut>,
     /// Input bytes after the cut that could not be used.
     pub bytes_lost: u64,
     /// Everything skipped, with where and why.
-    pub warnings: Vec<LogError>,
+    pub warnings: Vec<RecorderError>,
 }
 
 impl RecoverReport {
@@ -42,20 +51,20 @@ pub fn recover(
     input: impl AsRef<Path>,
     output: impl AsRef<Path>,
     mut progress: impl FnMut(u64, u64),
-) -> Result<RecoverReport, LogError> {
+) -> Result<RecoverReport, RecorderError> {
     let in_name = input.as_ref().display().to_string();
     let out_name = output.as_ref().display().to_string();
     if let (Ok(a), Ok(b)) = (input.as_ref().canonicalize(), output.as_ref().canonicalize())
         && a == b
     {
-        return Err(LogError::SameFile { path: in_name });
+        return Err(RecorderError::SameFile { path: in_name });
     }
-    let file = File::open(&input).map_err(|e| LogError::io(&in_name, "open", e))?;
+    let file = File::open(&input).map_err(|e| RecorderError::io(&in_name, "open", e))?;
     let mut src = BufReader::with_capacity(1 << 20, file);
     let index = scan(&mut src, &in_name)?;
 
-    let out = File::create(&output).map_err(|e| LogError::io(&out_name, "create", e))?;
-    let mcap_err = |source| LogError::Mcap { path: out_name.clone(), source };
+    let out = File::create(&output).map_err(|e| RecorderError::io(&out_name, "create", e))?;
+    let mcap_err = |source| RecorderError::Mcap { path: out_name.clone(), source };
     let options = WriterOptions::default().mcap_options();
     let options = if index.profile.is_empty() { options } else { options.profile(index.profile.clone()) };
     let mut writer = options.create(BufWriter::with_capacity(4 << 20, out)).map_err(mcap_err)?;
@@ -66,7 +75,7 @@ pub fn recover(
     let mut report = RecoverReport::default();
     if let ScanEnd::Truncated { offset, reason } = &index.end {
         report.bytes_lost = index.file_len.saturating_sub(*offset);
-        report.cut_at = Some((*offset, reason.clone()));
+        report.cut = Some(Cut { offset: *offset, reason: reason.clone() });
     }
     let mut schemas_known: BTreeSet<u16> = BTreeSet::new();
     let mut channels: BTreeMap<u16, String> = BTreeMap::new();
@@ -81,7 +90,7 @@ pub fn recover(
         progress(i as u64, total);
         let items = match load_block(&mut src, &in_name, block) {
             Ok(items) => items,
-            Err(e @ (LogError::CorruptChunk { .. } | LogError::BadRecord { .. })) => {
+            Err(e @ (RecorderError::CorruptChunk { .. } | RecorderError::BadRecord { .. })) => {
                 report.blocks_lost += 1;
                 report.warnings.push(e);
                 continue;
@@ -113,7 +122,7 @@ pub fn recover(
                     }
                     let Some(topic) = channels.get(&header.channel_id) else {
                         if warned.insert(header.channel_id) {
-                            report.warnings.push(LogError::UnknownChannel {
+                            report.warnings.push(RecorderError::UnknownChannel {
                                 path: in_name.clone(),
                                 offset: block.offset,
                                 channel_id: header.channel_id,
@@ -124,21 +133,21 @@ pub fn recover(
                     let mcap_header = mcap::records::MessageHeader {
                         channel_id: header.channel_id,
                         sequence: header.sequence,
-                        log_time: header.log_time,
-                        publish_time: header.publish_time,
+                        log_time: header.log_time_ns,
+                        publish_time: header.publish_time_ns,
                     };
                     writer.write_to_known_channel(&mcap_header, &data).map_err(mcap_err)?;
                     *report.messages_by_topic.entry(topic.clone()).or_insert(0) += 1;
                     report.last_log_time_ns =
-                        Some(report.last_log_time_ns.map_or(header.log_time, |t| t.max(header.log_time)));
+                        Some(report.last_log_time_ns.map_or(header.log_time_ns, |t| t.max(header.log_time_ns)));
                 }
             }
         }
     }
     progress(total, total);
     writer.finish().map_err(mcap_err)?;
-    let file = writer.into_inner().into_inner().map_err(|e| LogError::io(&out_name, "flush", e.into_error()))?;
-    file.sync_data().map_err(|e| LogError::io(&out_name, "sync", e))?;
+    let file = writer.into_inner().into_inner().map_err(|e| RecorderError::io(&out_name, "flush", e.into_error()))?;
+    file.sync_data().map_err(|e| RecorderError::io(&out_name, "sync", e))?;
     Ok(report)
 }
 

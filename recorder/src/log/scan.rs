@@ -4,7 +4,7 @@
 //! chunk, and it never trusts a length that runs past the end of the file.
 
 use super::records;
-use crate::LogError;
+use crate::RecorderError;
 use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
@@ -12,8 +12,10 @@ use std::sync::Arc;
 /// The 8 bytes that open and close every MCAP file.
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-/// Records longer than this are taken as corruption, never allocated.
-pub(crate) const MAX_RECORD_BYTES: u64 = 1 << 30;
+/// Records (and chunks, uncompressed) longer than this are taken as
+/// corruption, never allocated. wingers chunks are about 1 MiB plus one
+/// message; a 1920x1080 RGB frame is 6.2 MB.
+pub(crate) const MAX_RECORD_BYTES: u64 = 256 << 20;
 
 mod op {
     pub const HEADER: u8 = 0x01;
@@ -139,14 +141,14 @@ struct Source<'a, R> {
 }
 
 impl<R: Read + Seek> Source<'_, R> {
-    fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), LogError> {
+    fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), RecorderError> {
         self.src
             .seek(SeekFrom::Start(offset))
             .and_then(|_| self.src.read_exact(buf))
-            .map_err(|e| LogError::io(self.path, format!("read byte {offset} of"), e))
+            .map_err(|e| RecorderError::io(self.path, format!("read byte {offset} of"), e))
     }
 
-    fn read_vec_at(&mut self, offset: u64, len: u64) -> Result<Vec<u8>, LogError> {
+    fn read_vec_at(&mut self, offset: u64, len: u64) -> Result<Vec<u8>, RecorderError> {
         let mut buf = vec![0; len as usize];
         self.read_exact_at(offset, &mut buf)?;
         Ok(buf)
@@ -154,18 +156,18 @@ impl<R: Read + Seek> Source<'_, R> {
 }
 
 /// Reads the top-level structure of a log.
-pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogError> {
-    let file_len = src.seek(SeekFrom::End(0)).map_err(|e| LogError::io(path, "find the length of", e))?;
+pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, RecorderError> {
+    let file_len = src.seek(SeekFrom::End(0)).map_err(|e| RecorderError::io(path, "find the length of", e))?;
     let mut s = Source { src, path };
     if file_len == 0 {
-        return Err(LogError::Empty { path: path.to_owned() });
+        return Err(RecorderError::Empty { path: path.to_owned() });
     }
     let mut magic = [0u8; 8];
     let head_len = file_len.min(8) as usize;
     s.read_exact_at(0, &mut magic[..head_len])?;
     if head_len < 8 || &magic != MAGIC {
         if head_len < 8 && magic[..head_len] == MAGIC[..head_len] {
-            return Err(LogError::TruncatedHeader {
+            return Err(RecorderError::TruncatedHeader {
                 path: path.to_owned(),
                 offset: 0,
                 file_len,
@@ -173,7 +175,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
             });
         }
         let found = magic[..head_len].iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ");
-        return Err(LogError::NotMcap { path: path.to_owned(), found });
+        return Err(RecorderError::NotMcap { path: path.to_owned(), found });
     }
 
     let mut index = LogIndex {
@@ -199,7 +201,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
                 format!("{} stray bytes where a record should start", file_len - offset)
             };
             if first {
-                return Err(LogError::TruncatedHeader {
+                return Err(RecorderError::TruncatedHeader {
                     path: path.to_owned(),
                     offset,
                     file_len,
@@ -216,7 +218,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
         let body_at = offset + 9;
         let fits = body_len <= MAX_RECORD_BYTES && body_at.checked_add(body_len).is_some_and(|end| end <= file_len);
         if first && opcode != op::HEADER {
-            return Err(LogError::BadRecord {
+            return Err(RecorderError::BadRecord {
                 path: path.to_owned(),
                 offset,
                 reason: format!("the first record has opcode {opcode:#04x}, an MCAP file starts with a header (0x01)"),
@@ -224,7 +226,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
         }
         if !fits {
             if first {
-                return Err(LogError::TruncatedHeader {
+                return Err(RecorderError::TruncatedHeader {
                     path: path.to_owned(),
                     offset,
                     file_len,
@@ -240,7 +242,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, LogErro
             break;
         }
         let next = body_at + body_len;
-        let bad = |reason: String| LogError::BadRecord { path: path.to_owned(), offset, reason };
+        let bad = |reason: String| RecorderError::BadRecord { path: path.to_owned(), offset, reason };
         match opcode {
             op::CHUNK => match chunk_block(&mut s, offset, body_len) {
                 Ok(block) => index.blocks.push(block),

@@ -11,7 +11,7 @@ use super::codec;
 use super::mcap_out::{ChunkOptions, ChunkedWriter};
 use super::meta::{LogMeta, METADATA_NAME};
 use super::topics::{channel_metadata, fixed_topic, schema_def, topic_of};
-use crate::LogError;
+use crate::RecorderError;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
 use pipeline::{Family, Message, TimeNs};
 use std::collections::BTreeMap;
@@ -70,7 +70,7 @@ impl Default for WriterOptions {
             chunk_bytes: 1 << 20,
             zstd_level: 1,
             compression_workers: 2,
-            queue_depth: 256,
+            queue_depth: 128,
             flush_interval: TimeNs::from_millis(250),
             idle_flush: Duration::from_millis(250),
             sync_on_finish: true,
@@ -79,6 +79,24 @@ impl Default for WriterOptions {
 }
 
 impl WriterOptions {
+    /// Checks the settings are usable.
+    pub fn validate(&self, path: &str) -> Result<(), RecorderError> {
+        let bad = |reason: String| Err(RecorderError::Config { path: path.to_owned(), reason });
+        if !(1 << 10..=64 << 20).contains(&self.chunk_bytes) {
+            return bad(format!("chunk size {} bytes: give 1 KiB to 64 MiB", self.chunk_bytes));
+        }
+        if !(1..=64).contains(&self.compression_workers) {
+            return bad(format!("{} compression threads: give 1 to 64", self.compression_workers));
+        }
+        if self.queue_depth == 0 {
+            return bad("a queue depth of 0 would drop every message".into());
+        }
+        if !(-7..=22).contains(&self.zstd_level) {
+            return bad(format!("zstd level {}: give -7 to 22", self.zstd_level));
+        }
+        Ok(())
+    }
+
     /// The `mcap` crate's options for the same settings: `recover` and the
     /// bare-writer baseline use them (zstd workers as zstd's own threads).
     pub fn mcap_options(&self) -> mcap::WriteOptions {
@@ -104,6 +122,10 @@ pub struct WriteReport {
     pub frame_bytes: u64,
     /// Messages `try_write` dropped because the queue was full.
     pub dropped: u64,
+    /// Messages left out because they could not be encoded (wrong frame size, NaN, ...).
+    pub rejected: u64,
+    /// Why, for the first few of them.
+    pub rejected_reasons: Vec<String>,
     /// Length of the finished file.
     pub file_bytes: u64,
     /// CPU time the writer thread used (Linux; 0 elsewhere).
@@ -130,20 +152,21 @@ struct Shared {
 pub struct LogWriter {
     path: String,
     tx: Option<Sender<LogEntry>>,
-    thread: Option<JoinHandle<Result<WriteReport, LogError>>>,
+    thread: Option<JoinHandle<Result<WriteReport, RecorderError>>>,
     shared: Arc<Shared>,
 }
 
 impl LogWriter {
     /// Creates (or truncates) `path`, and its folder if need be, and starts the writer thread. The
     /// metadata record and the channels of every fixed topic are written at once.
-    pub fn create(path: impl AsRef<Path>, meta: &LogMeta, options: WriterOptions) -> Result<LogWriter, LogError> {
+    pub fn create(path: impl AsRef<Path>, meta: &LogMeta, options: WriterOptions) -> Result<LogWriter, RecorderError> {
         let path_buf: PathBuf = path.as_ref().to_owned();
         let name = path_buf.display().to_string();
+        options.validate(&name)?;
         if let Some(parent) = path_buf.parent().filter(|p| !p.as_os_str().is_empty() && !p.exists()) {
-            std::fs::create_dir_all(parent).map_err(|e| LogError::io(&name, "create the folder of", e))?;
+            std::fs::create_dir_all(parent).map_err(|e| RecorderError::io(&name, "create the folder of", e))?;
         }
-        let file = File::create(&path_buf).map_err(|e| LogError::io(&name, "create", e))?;
+        let file = File::create(&path_buf).map_err(|e| RecorderError::io(&name, "create", e))?;
         let chunk_options = ChunkOptions {
             chunk_bytes: options.chunk_bytes,
             zstd_level: options.zstd_level,
@@ -163,14 +186,12 @@ impl LogWriter {
             flush_interval: options.flush_interval,
             sync_on_finish: options.sync_on_finish,
         };
-        // Fixed topics first, in a chunk of their own that sorts first, so a
-        // reader of a truncated file knows every channel before any message.
+        // Fixed topics up front, so every log lists them even before their first message.
         for family in Family::ALL {
             if !matches!(family, Family::CameraFrame | Family::Detections) {
                 state.channel_for(family, None)?;
             }
         }
-        state.mcap.seal()?;
 
         let shared =
             Arc::new(Shared { failure: Mutex::new(None), failed: AtomicBool::new(false), dropped: AtomicU64::new(0) });
@@ -180,7 +201,7 @@ impl LogWriter {
         let thread = std::thread::Builder::new()
             .name("log-writer".into())
             .spawn(move || state.run(rx, idle, &thread_shared))
-            .map_err(|e| LogError::io(&name, "start the writer thread for", e))?;
+            .map_err(|e| RecorderError::io(&name, "start the writer thread for", e))?;
         Ok(LogWriter { path: name, tx: Some(tx), thread: Some(thread), shared })
     }
 
@@ -189,16 +210,16 @@ impl LogWriter {
         &self.path
     }
 
-    fn refuse_if_failed(&self) -> Result<(), LogError> {
+    fn refuse_if_failed(&self) -> Result<(), RecorderError> {
         if self.shared.failed.load(Ordering::Acquire) {
             let reason = self.shared.failure.lock().map(|f| f.clone().unwrap_or_default()).unwrap_or_default();
-            return Err(LogError::WriterFailed { path: self.path.clone(), reason });
+            return Err(RecorderError::WriterFailed { path: self.path.clone(), reason });
         }
         Ok(())
     }
 
     /// Queues a message, waiting while the queue is full (lockstep runs, tools).
-    pub fn write(&self, entry: LogEntry) -> Result<(), LogError> {
+    pub fn write(&self, entry: LogEntry) -> Result<(), RecorderError> {
         self.refuse_if_failed()?;
         let tx = self.tx.as_ref().ok_or_else(|| self.gone())?;
         tx.send(entry).map_err(|_| self.gone())
@@ -206,7 +227,7 @@ impl LogWriter {
 
     /// Queues a message if there is room; otherwise drops it, counts the drop
     /// and returns `Ok(false)`. The live loop uses this so it never waits on disk.
-    pub fn try_write(&self, entry: LogEntry) -> Result<bool, LogError> {
+    pub fn try_write(&self, entry: LogEntry) -> Result<bool, RecorderError> {
         self.refuse_if_failed()?;
         let tx = self.tx.as_ref().ok_or_else(|| self.gone())?;
         match tx.try_send(entry) {
@@ -224,7 +245,7 @@ impl LogWriter {
         self.shared.dropped.load(Ordering::Relaxed)
     }
 
-    fn gone(&self) -> LogError {
+    fn gone(&self) -> RecorderError {
         let reason = self
             .shared
             .failure
@@ -232,18 +253,18 @@ impl LogWriter {
             .ok()
             .and_then(|f| f.clone())
             .unwrap_or_else(|| "the writer thread stopped".into());
-        LogError::WriterFailed { path: self.path.clone(), reason }
+        RecorderError::WriterFailed { path: self.path.clone(), reason }
     }
 
     /// Writes everything queued, the summary and the footer, and closes the file.
-    pub fn finish(mut self) -> Result<WriteReport, LogError> {
+    pub fn finish(mut self) -> Result<WriteReport, RecorderError> {
         self.close()
     }
 
-    fn close(&mut self) -> Result<WriteReport, LogError> {
+    fn close(&mut self) -> Result<WriteReport, RecorderError> {
         drop(self.tx.take());
         let thread = self.thread.take().ok_or_else(|| self.gone())?;
-        let mut report = thread.join().map_err(|_| LogError::WriterFailed {
+        let mut report = thread.join().map_err(|_| RecorderError::WriterFailed {
             path: self.path.clone(),
             reason: "the writer thread panicked".into(),
         })??;
@@ -263,7 +284,7 @@ impl Drop for LogWriter {
 
 struct WriterState {
     path: String,
-    mcap: ChunkedWriter,
+    mcap: ChunkedWriter<File>,
     channels: BTreeMap<(Family, Option<u8>), (u16, String)>,
     sequences: BTreeMap<u16, u32>,
     report: WriteReport,
@@ -273,24 +294,24 @@ struct WriterState {
 }
 
 impl WriterState {
-    fn channel_for(&mut self, family: Family, camera_id: Option<u8>) -> Result<(u16, String), LogError> {
+    fn channel_for(&mut self, family: Family, camera_id: Option<u8>) -> Result<(u16, String), RecorderError> {
         if let Some(found) = self.channels.get(&(family, camera_id)) {
             return Ok(found.clone());
         }
         let def = schema_def(family);
-        let schema_id = self.mcap.add_schema(family.schema_name(), def.schema_encoding, &def.schema_data);
+        let schema_id = self.mcap.add_schema(family.schema_name(), def.schema_encoding, &def.schema_data)?;
         let topic = match (family, camera_id) {
             (Family::CameraFrame, Some(id)) => format!("/camera/{id}/image"),
             (Family::Detections, Some(id)) => format!("/camera/{id}/detections"),
             _ => fixed_topic(family).to_owned(),
         };
         let channel_id =
-            self.mcap.add_channel(schema_id, &topic, def.message_encoding, &channel_metadata(family, camera_id));
+            self.mcap.add_channel(schema_id, &topic, def.message_encoding, &channel_metadata(family, camera_id))?;
         self.channels.insert((family, camera_id), (channel_id, topic.clone()));
         Ok((channel_id, topic))
     }
 
-    fn write(&mut self, entry: LogEntry) -> Result<(), LogError> {
+    fn write(&mut self, entry: LogEntry) -> Result<(), RecorderError> {
         let family = entry.message.family();
         let (channel_id, topic) = self.channel_for(family, entry.message.camera_id())?;
         debug_assert_eq!(topic, topic_of(&entry.message));
@@ -302,24 +323,36 @@ impl WriterState {
                 *next
             }
         };
-        if let Message::CameraFrame(f) = &entry.message {
-            self.report.frame_bytes += f.data.len() as u64;
-        }
+        let frame_bytes = match &entry.message {
+            Message::CameraFrame(f) => f.data.len() as u64,
+            _ => 0,
+        };
         let log_time = entry.receive_ns.as_mcap_ns();
         let publish_time = entry.capture_ns.as_mcap_ns();
         let message = entry.message;
         let written =
             self.mcap.write_message(channel_id, sequence, log_time, publish_time, |buf| codec::encode(message, buf))?;
-        let payload_len = written.map_err(|reason| LogError::Decode {
-            path: self.path.clone(),
-            topic: topic.clone(),
-            log_time_ns: log_time,
-            offset: 0,
-            reason: format!("cannot encode: {reason}"),
-        })?;
+        let payload_len = match written {
+            Ok(len) => len,
+            Err(reason) => {
+                // One bad message (a short frame from a driver, a NaN) is left out and
+                // reported; the rest of the run is still recorded.
+                self.report.rejected += 1;
+                if self.report.rejected_reasons.len() < 16 {
+                    self.report.rejected_reasons.push(format!("{topic} at {log_time} ns: {reason}"));
+                }
+                return Ok(());
+            }
+        };
         self.report.payload_bytes += payload_len;
+        self.report.frame_bytes += frame_bytes;
         *self.report.messages_by_topic.entry(topic).or_insert(0) += 1;
 
+        if !self.mcap.has_open_chunk() {
+            // Sealed because it was full: the next chunk's clock starts with its first message.
+            self.chunk_open_since = None;
+            return Ok(());
+        }
         let since = *self.chunk_open_since.get_or_insert(entry.receive_ns);
         if entry.receive_ns - since >= self.flush_interval {
             self.flush()?;
@@ -327,14 +360,14 @@ impl WriterState {
         Ok(())
     }
 
-    fn flush(&mut self) -> Result<(), LogError> {
+    fn flush(&mut self) -> Result<(), RecorderError> {
         self.chunk_open_since = None;
         self.mcap.seal()
     }
 
-    fn run(mut self, rx: Receiver<LogEntry>, idle: Duration, shared: &Shared) -> Result<WriteReport, LogError> {
+    fn run(mut self, rx: Receiver<LogEntry>, idle: Duration, shared: &Shared) -> Result<WriteReport, RecorderError> {
         let cpu_start = thread_cpu_ns();
-        let mut first_error: Option<LogError> = None;
+        let mut first_error: Option<RecorderError> = None;
         loop {
             let entry = match rx.recv_timeout(idle) {
                 Ok(entry) => entry,
@@ -366,7 +399,7 @@ impl WriterState {
         let (file, file_bytes, helper_cpu_ns) = self.mcap.finish()?;
         report.helper_cpu_ns = helper_cpu_ns;
         if self.sync_on_finish {
-            file.sync_data().map_err(|e| LogError::io(&self.path, "sync", e))?;
+            file.sync_data().map_err(|e| RecorderError::io(&self.path, "sync", e))?;
         }
         report.file_bytes = file_bytes;
         report.writer_cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
@@ -374,7 +407,7 @@ impl WriterState {
     }
 }
 
-fn fail(shared: &Shared, e: &LogError) {
+fn fail(shared: &Shared, e: &RecorderError) {
     if let Ok(mut f) = shared.failure.lock() {
         f.get_or_insert_with(|| e.to_string());
     }

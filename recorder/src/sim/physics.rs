@@ -1,0 +1,406 @@
+//! Rigid-body physics of robots and ball at a fixed step.
+//!
+//! Robots are omni-directional discs with a flat front (the dribbler and
+//! kicker sit there), limited in speed and acceleration, and their wheels
+//! slip: each robot has its own wheel imbalance that turns it in proportion
+//! to its speed and a slip that swings its path sideways, plus noise — what
+//! the firmware's stability control (see `firmware`) measures and corrects.
+//! The ball slides after a kick (losing speed fast) until it rolls at 5/7 of
+//! its kick speed, as a solid sphere does, then rolls to a stop; it bounces
+//! off walls, goal nets and robots.
+
+use super::geom::{V2, wrap_angle};
+use super::preset::{BallSpec, RobotSpec};
+use pipeline::{FieldGeometry, SeededRng, Side, Team};
+
+/// What a robot's motors are told each step, in the robot's frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MotorCommand {
+    /// Forward velocity target, millimetres per second.
+    pub forward_mm_per_s: f64,
+    /// Leftward velocity target, millimetres per second.
+    pub left_mm_per_s: f64,
+    /// Turn rate target, radians per second.
+    pub omega_rad_per_s: f64,
+    /// Kick now at this speed if the ball is at the front; 0 for none.
+    pub kick_mm_per_s: f64,
+    /// Dribbler on.
+    pub dribble: bool,
+}
+
+/// A robot's body.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotBody {
+    /// Team.
+    pub team: Team,
+    /// Robot id.
+    pub robot_id: u8,
+    /// Centre, field frame.
+    pub pos: V2,
+    /// Heading, radians.
+    pub heading_rad: f64,
+    /// Velocity, field frame, millimetres per second.
+    pub vel: V2,
+    /// Turn rate, radians per second.
+    pub omega_rad_per_s: f64,
+    /// Acceleration over the last step, field frame (what an accelerometer sees).
+    pub accel: V2,
+    /// This robot's wheel imbalance: turn rate per speed, rad/s per mm/s.
+    pub yaw_drift_per_mm: f64,
+    /// This robot's slip: path angle per speed, rad per mm/s.
+    pub slip_per_mm: f64,
+    /// On the field (robots can be taken off).
+    pub active: bool,
+}
+
+/// The ball.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BallBody {
+    /// Centre on the carpet, field frame.
+    pub pos: V2,
+    /// Velocity, millimetres per second.
+    pub vel: V2,
+    /// Sliding (just kicked) rather than rolling.
+    pub sliding: bool,
+    /// Speed at which sliding turns into rolling.
+    pub roll_below_mm_per_s: f64,
+    /// The robot holding it with its dribbler.
+    pub held_by: Option<(Team, u8)>,
+}
+
+/// Something that happened in a step, for the referee and the log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PhysicsEvent {
+    /// A robot kicked the ball.
+    Kick {
+        /// Team.
+        team: Team,
+        /// Robot.
+        robot_id: u8,
+        /// Ball speed after the kick.
+        speed_mm_per_s: f64,
+    },
+    /// A robot touched the ball.
+    Touch {
+        /// Team.
+        team: Team,
+        /// Robot.
+        robot_id: u8,
+    },
+    /// The ball went into the goal on `side`.
+    Goal {
+        /// The side whose goal it entered.
+        side: Side,
+    },
+}
+
+/// The simulated world's bodies and rules of motion.
+#[derive(Debug, Clone)]
+pub struct Physics {
+    /// Field geometry.
+    pub field: FieldGeometry,
+    /// Robot build.
+    pub robot_spec: RobotSpec,
+    /// Ball properties.
+    pub ball_spec: BallSpec,
+    /// Every robot, sorted by team then id.
+    pub robots: Vec<RobotBody>,
+    /// The ball.
+    pub ball: BallBody,
+    /// Who touched the ball last.
+    pub last_touch: Option<(Team, u8)>,
+    /// Wheel slip and drift on (turning it off gives ideal wheels).
+    pub slip: bool,
+    rng: SeededRng,
+    ball_in_goal: bool,
+}
+
+impl Physics {
+    /// Places `per_team` robots of each team on their halves and the ball on the centre spot.
+    /// Blue defends the negative side.
+    pub fn new(field: FieldGeometry, robot_spec: RobotSpec, ball_spec: BallSpec, per_team: u8, seed: u64) -> Physics {
+        let mut rng = SeededRng::new(seed, 0x5117);
+        let mut robots = Vec::new();
+        for team in [Team::Blue, Team::Yellow] {
+            let side = if team == Team::Blue { -1.0 } else { 1.0 };
+            for robot_id in 0..per_team {
+                let row = f64::from(robot_id);
+                let pos = V2::new(side * (field.half_length_mm() * 0.25 + 250.0 * (row % 2.0)), (row - f64::from(per_team - 1) / 2.0) * 400.0);
+                robots.push(RobotBody {
+                    team,
+                    robot_id,
+                    pos,
+                    heading_rad: if side < 0.0 { 0.0 } else { std::f64::consts::PI },
+                    vel: V2::ZERO,
+                    omega_rad_per_s: 0.0,
+                    accel: V2::ZERO,
+                    // About 3° of heading per metre travelled, either way, and a 2° path slip at 1 m/s.
+                    yaw_drift_per_mm: rng.uniform(-1.0, 1.0) * 0.05e-3,
+                    slip_per_mm: rng.uniform(-1.0, 1.0) * 0.035e-3,
+                    active: true,
+                });
+            }
+        }
+        Physics {
+            field,
+            robot_spec,
+            ball_spec,
+            robots,
+            ball: BallBody { pos: V2::ZERO, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None },
+            last_touch: None,
+            slip: true,
+            rng,
+            ball_in_goal: false,
+        }
+    }
+
+    /// The index of a robot in `robots`.
+    pub fn index_of(&self, team: Team, robot_id: u8) -> Option<usize> {
+        self.robots.iter().position(|r| r.team == team && r.robot_id == robot_id)
+    }
+
+    /// Puts the ball at rest at `pos` (referee placement).
+    pub fn place_ball(&mut self, pos: V2) {
+        self.ball = BallBody { pos, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None };
+        self.ball_in_goal = false;
+    }
+
+    /// Advances by `dt_s`; `motors[i]` drives `robots[i]`.
+    pub fn step(&mut self, dt_s: f64, motors: &[MotorCommand], events: &mut Vec<PhysicsEvent>) {
+        let spec = self.robot_spec.clone();
+        for (i, robot) in self.robots.iter_mut().enumerate() {
+            if !robot.active {
+                continue;
+            }
+            let m = motors.get(i).copied().unwrap_or_default();
+            let target_body = V2::new(m.forward_mm_per_s, m.left_mm_per_s).clamp_norm(spec.max_speed_mm_per_s);
+            let mut target = target_body.rotate(robot.heading_rad);
+            let speed = robot.vel.norm();
+            let mut omega_target = m.omega_rad_per_s.clamp(-spec.max_omega_rad_per_s, spec.max_omega_rad_per_s);
+            if self.slip {
+                // Wheels slip more the faster the robot goes.
+                target = target.rotate(robot.slip_per_mm * speed + self.rng.gaussian(0.002) * speed * 1e-3);
+                omega_target += robot.yaw_drift_per_mm * speed + self.rng.gaussian(0.01);
+            }
+            let dv = (target - robot.vel).clamp_norm(spec.max_accel_mm_per_s2 * dt_s);
+            robot.accel = dv * (1.0 / dt_s);
+            robot.vel += dv;
+            let dw = (omega_target - robot.omega_rad_per_s).clamp(-spec.max_alpha_rad_per_s2 * dt_s, spec.max_alpha_rad_per_s2 * dt_s);
+            robot.omega_rad_per_s += dw;
+            robot.pos += robot.vel * dt_s;
+            robot.heading_rad = wrap_angle(robot.heading_rad + robot.omega_rad_per_s * dt_s);
+        }
+        self.collide_robots();
+        self.keep_robots_inside();
+        self.step_ball(dt_s, motors, events);
+    }
+
+    fn collide_robots(&mut self) {
+        let r2 = 2.0 * self.robot_spec.radius_mm;
+        for i in 0..self.robots.len() {
+            for j in i + 1..self.robots.len() {
+                let (a, b) = (&self.robots[i], &self.robots[j]);
+                if !a.active || !b.active {
+                    continue;
+                }
+                let d = b.pos - a.pos;
+                let dist = d.norm();
+                if dist >= r2 || dist < 1e-9 {
+                    continue;
+                }
+                let n = d * (1.0 / dist);
+                let push = n * ((r2 - dist) / 2.0);
+                let closing = (a.vel - b.vel).dot(n);
+                let (a, b) = split_pair(&mut self.robots, i, j);
+                a.pos -= push;
+                b.pos += push;
+                if closing > 0.0 {
+                    // Perfectly inelastic along the normal: both end with the mean normal speed.
+                    a.vel -= n * (closing / 2.0);
+                    b.vel += n * (closing / 2.0);
+                }
+            }
+        }
+    }
+
+    fn keep_robots_inside(&mut self) {
+        let lim_x = self.field.half_length_mm() + self.field.boundary_mm - self.robot_spec.radius_mm;
+        let lim_y = self.field.half_width_mm() + self.field.boundary_mm - self.robot_spec.radius_mm;
+        for r in &mut self.robots {
+            if r.pos.x.abs() > lim_x {
+                r.pos.x = r.pos.x.clamp(-lim_x, lim_x);
+                r.vel.x = 0.0;
+            }
+            if r.pos.y.abs() > lim_y {
+                r.pos.y = r.pos.y.clamp(-lim_y, lim_y);
+                r.vel.y = 0.0;
+            }
+        }
+    }
+
+    /// Where a held ball sits on a robot.
+    fn front_point(&self, r: &RobotBody) -> V2 {
+        r.pos + V2::from_angle(r.heading_rad) * (self.robot_spec.front_mm + self.ball_spec.radius_mm)
+    }
+
+    fn step_ball(&mut self, dt_s: f64, motors: &[MotorCommand], events: &mut Vec<PhysicsEvent>) {
+        let br = self.ball_spec.radius_mm;
+        let spec = self.robot_spec.clone();
+        // A held ball follows its robot until the dribbler stops or the robot kicks.
+        if let Some((team, id)) = self.ball.held_by {
+            let Some(i) = self.index_of(team, id) else {
+                self.ball.held_by = None;
+                return;
+            };
+            let m = motors.get(i).copied().unwrap_or_default();
+            let robot = self.robots[i].clone();
+            self.ball.pos = self.front_point(&robot);
+            self.ball.vel = robot.vel;
+            if m.kick_mm_per_s > 0.0 {
+                self.kick(i, m.kick_mm_per_s, events);
+            } else if !m.dribble {
+                self.ball.held_by = None;
+            }
+            self.check_goal(events);
+            return;
+        }
+
+        let speed = self.ball.vel.norm();
+        if speed > 0.0 {
+            if self.ball.sliding && speed <= self.ball.roll_below_mm_per_s {
+                self.ball.sliding = false;
+            }
+            let decel = if self.ball.sliding { self.ball_spec.slide_decel_mm_per_s2 } else { self.ball_spec.roll_decel_mm_per_s2 };
+            let new_speed = (speed - decel * dt_s).max(0.0);
+            self.ball.vel = self.ball.vel * (new_speed / speed);
+        }
+        self.ball.pos += self.ball.vel * dt_s;
+
+        for i in 0..self.robots.len() {
+            let r = self.robots[i].clone();
+            if !r.active {
+                continue;
+            }
+            let local = (self.ball.pos - r.pos).rotate(-r.heading_rad);
+            let m = motors.get(i).copied().unwrap_or_default();
+            let half_w = spec.front_half_width_mm();
+            let at_front = local.x >= spec.front_mm - 1.0 && local.x <= spec.front_mm + br + 2.0 && local.y.abs() <= half_w;
+            if at_front {
+                self.touch(i, events);
+                if m.kick_mm_per_s > 0.0 {
+                    self.kick(i, m.kick_mm_per_s, events);
+                    continue;
+                }
+                if m.dribble {
+                    self.ball.held_by = Some((r.team, r.robot_id));
+                    self.ball.pos = self.front_point(&r);
+                    self.ball.vel = r.vel;
+                    continue;
+                }
+                // Bounce off the flat face.
+                let n = V2::from_angle(r.heading_rad);
+                self.bounce(r.pos + n * spec.front_mm + n * br, n, r.vel, self.ball_spec.robot_restitution, i, events);
+                continue;
+            }
+            let d = self.ball.pos - r.pos;
+            let dist = d.norm();
+            if dist < spec.radius_mm + br && dist > 1e-9 && local.x < spec.front_mm {
+                let n = d * (1.0 / dist);
+                self.touch(i, events);
+                self.bounce(r.pos + n * (spec.radius_mm + br), n, r.vel, self.ball_spec.robot_restitution, i, events);
+            }
+        }
+        self.collide_ball_walls();
+        self.check_goal(events);
+    }
+
+    /// Moves the ball out to `surface` along `normal` and reflects its velocity relative to `surface_vel`.
+    fn bounce(&mut self, surface: V2, normal: V2, surface_vel: V2, restitution: f64, _robot: usize, _events: &mut Vec<PhysicsEvent>) {
+        let depth = (surface - self.ball.pos).dot(normal);
+        if depth > 0.0 {
+            self.ball.pos += normal * depth;
+        }
+        let rel = self.ball.vel - surface_vel;
+        let vn = rel.dot(normal);
+        if vn < 0.0 {
+            self.ball.vel = surface_vel + rel - normal * ((1.0 + restitution) * vn);
+        }
+    }
+
+    fn touch(&mut self, i: usize, events: &mut Vec<PhysicsEvent>) {
+        let r = &self.robots[i];
+        if self.last_touch != Some((r.team, r.robot_id)) {
+            events.push(PhysicsEvent::Touch { team: r.team, robot_id: r.robot_id });
+        }
+        self.last_touch = Some((r.team, r.robot_id));
+    }
+
+    fn kick(&mut self, i: usize, kick_mm_per_s: f64, events: &mut Vec<PhysicsEvent>) {
+        let r = self.robots[i].clone();
+        let speed = kick_mm_per_s.min(self.robot_spec.max_kick_mm_per_s);
+        let dir = V2::from_angle(r.heading_rad);
+        self.ball.held_by = None;
+        self.ball.pos = self.front_point(&r) + dir * 1.0;
+        self.ball.vel = r.vel + dir * speed;
+        self.ball.sliding = true;
+        self.ball.roll_below_mm_per_s = self.ball.vel.norm() * 5.0 / 7.0;
+        self.touch(i, events);
+        events.push(PhysicsEvent::Kick { team: r.team, robot_id: r.robot_id, speed_mm_per_s: self.ball.vel.norm() });
+    }
+
+    fn collide_ball_walls(&mut self) {
+        let f = &self.field;
+        let br = self.ball_spec.radius_mm;
+        let e = self.ball_spec.wall_restitution;
+        let hl = f.half_length_mm();
+        let in_mouth = self.ball.pos.y.abs() < f.goal_width_mm / 2.0 - br;
+        let behind_line = self.ball.pos.x.abs() > hl;
+        if behind_line && (in_mouth || self.ball_in_goal) {
+            // Inside a goal: its back and side walls hold the ball and take most of its speed.
+            self.ball_in_goal = true;
+            let back = hl + f.goal_depth_mm - br;
+            let side = f.goal_width_mm / 2.0 - br;
+            if self.ball.pos.x.abs() > back {
+                self.ball.pos.x = back * self.ball.pos.x.signum();
+                self.ball.vel.x = -self.ball.vel.x * 0.2;
+            }
+            if self.ball.pos.y.abs() > side {
+                self.ball.pos.y = side * self.ball.pos.y.signum();
+                self.ball.vel.y = -self.ball.vel.y * 0.2;
+            }
+            return;
+        }
+        let lim_x = hl + f.boundary_mm - br;
+        let lim_y = f.half_width_mm() + f.boundary_mm - br;
+        if self.ball.pos.x.abs() > lim_x {
+            self.ball.pos.x = lim_x * self.ball.pos.x.signum();
+            self.ball.vel.x = -self.ball.vel.x * e;
+        }
+        if self.ball.pos.y.abs() > lim_y {
+            self.ball.pos.y = lim_y * self.ball.pos.y.signum();
+            self.ball.vel.y = -self.ball.vel.y * e;
+        }
+    }
+
+    fn check_goal(&mut self, events: &mut Vec<PhysicsEvent>) {
+        let f = &self.field;
+        let hl = f.half_length_mm();
+        let crossed = self.ball.pos.x.abs() > hl + self.ball_spec.radius_mm;
+        if crossed && self.ball.pos.y.abs() < f.goal_width_mm / 2.0 && !matches!(events.last(), Some(PhysicsEvent::Goal { .. })) {
+            let side = if self.ball.pos.x > 0.0 { Side::Positive } else { Side::Negative };
+            if !self.ball_in_goal || self.ball.held_by.is_some() {
+                self.ball_in_goal = true;
+            }
+            if !self.goal_reported {
+                self.goal_reported = true;
+                events.push(PhysicsEvent::Goal { side });
+            }
+        }
+    }
+}
+
+fn split_pair<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    debug_assert!(i < j);
+    let (lo, hi) = v.split_at_mut(j);
+    (&mut lo[i], &mut hi[0])
+}
