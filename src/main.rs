@@ -24,6 +24,68 @@ enum Command {
     /// Measure a part of wingers on this machine.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The simulated field: play a lockstep match of built-in teams.
+    #[command(subcommand)]
+    Sim(SimCommand),
+    /// Accuracy figures against the simulator's ground truth.
+    #[command(subcommand)]
+    Eval(EvalCommand),
+}
+
+#[derive(Subcommand)]
+enum SimCommand {
+    /// Play a match as fast as possible (lockstep, deterministic from the seed) and record it.
+    Match {
+        /// Field preset: small-2005, div-b, or a preset .toml file.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// Seed of every random draw.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Stop after this much match time (default: the whole match, two halves).
+        #[arg(long, value_parser = parse_time)]
+        duration: Option<TimeNs>,
+        /// Blue team's style: balanced, aggressive, defensive or idle.
+        #[arg(long, default_value = "balanced")]
+        blue: recorder::sim::OpponentStyle,
+        /// Yellow team's style.
+        #[arg(long, default_value = "balanced")]
+        yellow: recorder::sim::OpponentStyle,
+        /// Turn the firmware's stability control off.
+        #[arg(long)]
+        no_stability: bool,
+        /// Record ground truth at every camera frame, not only every command tick.
+        #[arg(long)]
+        truth_per_frame: bool,
+        /// The log to write.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Heading and path drift of robots driving straight, stability control on and off.
+    Drift {
+        /// Field preset.
+        #[arg(long, default_value = "div-b")]
+        preset: String,
+        /// Seeds (each gives the wheels another imbalance).
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        /// Speed, mm/s.
+        #[arg(long, default_value_t = 1500.0)]
+        speed: f64,
+        /// Seconds driven.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Subcommand)]
@@ -100,6 +162,18 @@ enum LogCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Simulator speed: physics against real time, and a whole detection-level match.
+    Sim {
+        /// Field preset.
+        #[arg(long, default_value = "div-b")]
+        preset: String,
+        /// Simulated seconds of physics to time.
+        #[arg(long, default_value_t = 60.0)]
+        physics_seconds: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Throughput of the log writer against the bare mcap writer and a plain file.
     Recorder {
         /// Seconds of match per run.
@@ -362,6 +436,117 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{report}");
+            }
+        }
+        Command::Sim(SimCommand::Match {
+            preset,
+            seed,
+            duration,
+            blue,
+            yellow,
+            no_stability,
+            truth_per_frame,
+            out,
+            json,
+        }) => {
+            use recorder::sim::{Preset, SimConfig, Simulation, TeamControl};
+            let preset = Preset::load(&preset)?;
+            let mut config = SimConfig::new(preset.clone(), seed);
+            config.blue = TeamControl::Builtin(blue);
+            config.yellow = TeamControl::Builtin(yellow);
+            config.stability = !no_stability;
+            config.truth_per_frame = truth_per_frame;
+            let mut meta = meta(seed);
+            meta.config_toml = toml::to_string(&preset).context("cannot write the preset as TOML")?;
+            meta.extra.insert("blue".into(), format!("{blue:?}"));
+            meta.extra.insert("yellow".into(), format!("{yellow:?}"));
+            let writer = recorder::LogWriter::create(&out, &meta, recorder::WriterOptions::default())?;
+            let mut sim = Simulation::new(config);
+            let total_s = duration.map(|d| d.as_secs_f64()).unwrap_or(2.0 * preset.half_duration_s + 5.0);
+            let bar = progress(total_s as u64, "simulating");
+            let until = duration.unwrap_or(TimeNs::from_secs(1_000_000));
+            let mut batch = Vec::new();
+            while sim.now() < until && !sim.finished() {
+                let next = (sim.now() + TimeNs::from_secs(1)).min(until);
+                sim.run_until(next, &mut batch);
+                for entry in batch.drain(..) {
+                    writer.write(entry)?;
+                }
+                bar.set_position(sim.now().as_secs_f64() as u64);
+            }
+            let report = writer.finish()?;
+            bar.finish_and_clear();
+            let result = serde_json::json!({
+                "log": out.display().to_string(),
+                "match_time_s": sim.now().as_secs_f64(),
+                "score_blue": sim.referee.score_blue,
+                "score_yellow": sim.referee.score_yellow,
+                "messages": report.messages(),
+                "radio_sent": sim.radio_sent,
+                "radio_lost": sim.radio_lost,
+            });
+            if json {
+                println!("{}", serde_json::to_string_pretty(&result)?);
+            } else {
+                println!(
+                    "{}: {:.1} s of match, blue {} : {} yellow, {} messages recorded",
+                    out.display(),
+                    sim.now().as_secs_f64(),
+                    sim.referee.score_blue,
+                    sim.referee.score_yellow,
+                    report.messages()
+                );
+            }
+        }
+        Command::Eval(EvalCommand::Drift { preset, seeds, speed, seconds, json }) => {
+            let preset = recorder::sim::Preset::load(&preset)?;
+            if seeds == 0 || !(speed.is_finite() && speed > 0.0) || !(seconds.is_finite() && seconds > 0.0) {
+                bail!("--seeds, --speed and --seconds must be positive");
+            }
+            let off = recorder::sim::eval::drift(&preset, false, seeds, speed, seconds);
+            let on = recorder::sim::eval::drift(&preset, true, seeds, speed, seconds);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({ "stability_off": off, "stability_on": on }))?
+                );
+            } else {
+                println!(
+                    "drift over {} robot runs, {:.0} mm/s for {:.1} s ({} preset):",
+                    on.runs, speed, seconds, preset.name
+                );
+                println!(
+                    "  stability off: heading {:6.2} deg, path {:7.1} mm",
+                    off.heading_drift_deg, off.path_drift_mm
+                );
+                println!("  stability on:  heading {:6.2} deg, path {:7.1} mm", on.heading_drift_deg, on.path_drift_mm);
+                println!(
+                    "  reduction:     heading {:.1}x, path {:.1}x",
+                    off.heading_drift_deg / on.heading_drift_deg.max(1e-9),
+                    off.path_drift_mm / on.path_drift_mm.max(1e-9)
+                );
+            }
+        }
+        Command::Bench(BenchCommand::Sim { preset, physics_seconds, json }) => {
+            let preset = recorder::sim::Preset::load(&preset)?;
+            if !(physics_seconds.is_finite() && physics_seconds > 0.0) {
+                bail!("--physics-seconds must be positive");
+            }
+            let b = recorder::sim::eval::bench(&preset, physics_seconds, 1)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&b)?);
+            } else {
+                println!("simulator bench ({} preset, {} robots, one thread):", preset.name, b.robots);
+                println!("  physics + firmware + referee + teams: {:.0}x real time", b.physics_x_real_time);
+                println!(
+                    "  detection-level match: {:.0} s of match in {:.3} s ({:.0}x real time), {} messages, score {}:{}",
+                    b.match_sim_s,
+                    b.match_wall_s,
+                    b.match_sim_s / b.match_wall_s,
+                    b.match_messages,
+                    b.score.0,
+                    b.score.1
+                );
             }
         }
     }

@@ -22,12 +22,14 @@
 //! ```
 #![deny(missing_docs)]
 
+mod camera;
 mod error;
 mod field;
 mod msg;
 mod rng;
 mod time;
 
+pub use camera::CameraModel;
 pub use error::PipelineError;
 pub use field::{FieldGeometry, Side};
 pub use msg::{

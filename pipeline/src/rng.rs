@@ -51,6 +51,17 @@ impl SeededRng {
         r * c
     }
 
+    /// Roughly normal with standard deviation `sigma`, cheaply: the sum of four
+    /// uniforms, scaled (tails end at ±3.5σ). For sensor and wheel noise drawn
+    /// thousands of times a second, where the exact shape does not matter.
+    pub fn gaussian_fast(&mut self, sigma: f64) -> f64 {
+        let x = self.next_u64();
+        let sum: u64 = (0..4).map(|k| (x >> (16 * k)) & 0xFFFF).sum();
+        // Each 16-bit part is uniform with variance (2^32 - 1) / 12.
+        let centred = sum as f64 - 2.0 * 65535.0;
+        sigma * centred * (3.0f64.sqrt() / (2.0 * 65536.0)) * 2.0
+    }
+
     /// Normal with the given standard deviation.
     pub fn gaussian(&mut self, sigma: f64) -> f64 {
         sigma * self.normal()
@@ -69,6 +80,16 @@ mod tests {
         let xs: Vec<u64> = (0..8).map(|_| a.next_u64()).collect();
         assert_eq!(xs, (0..8).map(|_| b.next_u64()).collect::<Vec<_>>());
         assert_ne!(xs, (0..8).map(|_| c.next_u64()).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn fast_gaussian_has_the_asked_sigma() {
+        let mut r = SeededRng::new(3, 4);
+        let n = 200_000;
+        let draws: Vec<f64> = (0..n).map(|_| r.gaussian_fast(2.0)).collect();
+        let mean = draws.iter().sum::<f64>() / n as f64;
+        let var = draws.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        assert!(mean.abs() < 0.02 && (var.sqrt() - 2.0).abs() < 0.02, "mean {mean} sigma {}", var.sqrt());
     }
 
     #[test]

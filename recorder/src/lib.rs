@@ -33,6 +33,7 @@ pub mod bench;
 mod error;
 mod log;
 pub mod sample;
+pub mod sim;
 
 pub use error::RecorderError;
 /// Topic names, schemas and channel metadata of each message family.

@@ -113,6 +113,7 @@ pub struct Physics {
     pub slip: bool,
     rng: SeededRng,
     ball_in_goal: bool,
+    goal_reported: bool,
 }
 
 impl Physics {
@@ -125,7 +126,10 @@ impl Physics {
             let side = if team == Team::Blue { -1.0 } else { 1.0 };
             for robot_id in 0..per_team {
                 let row = f64::from(robot_id);
-                let pos = V2::new(side * (field.half_length_mm() * 0.25 + 250.0 * (row % 2.0)), (row - f64::from(per_team - 1) / 2.0) * 400.0);
+                let pos = V2::new(
+                    side * (field.half_length_mm() * 0.25 + 250.0 * (row % 2.0)),
+                    (row - f64::from(per_team - 1) / 2.0) * 400.0,
+                );
                 robots.push(RobotBody {
                     team,
                     robot_id,
@@ -151,6 +155,7 @@ impl Physics {
             slip: true,
             rng,
             ball_in_goal: false,
+            goal_reported: false,
         }
     }
 
@@ -163,6 +168,7 @@ impl Physics {
     pub fn place_ball(&mut self, pos: V2) {
         self.ball = BallBody { pos, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None };
         self.ball_in_goal = false;
+        self.goal_reported = false;
     }
 
     /// Advances by `dt_s`; `motors[i]` drives `robots[i]`.
@@ -179,13 +185,14 @@ impl Physics {
             let mut omega_target = m.omega_rad_per_s.clamp(-spec.max_omega_rad_per_s, spec.max_omega_rad_per_s);
             if self.slip {
                 // Wheels slip more the faster the robot goes.
-                target = target.rotate(robot.slip_per_mm * speed + self.rng.gaussian(0.002) * speed * 1e-3);
-                omega_target += robot.yaw_drift_per_mm * speed + self.rng.gaussian(0.01);
+                target = target.rotate(robot.slip_per_mm * speed + self.rng.gaussian_fast(0.002) * speed * 1e-3);
+                omega_target += robot.yaw_drift_per_mm * speed + self.rng.gaussian_fast(0.01);
             }
             let dv = (target - robot.vel).clamp_norm(spec.max_accel_mm_per_s2 * dt_s);
             robot.accel = dv * (1.0 / dt_s);
             robot.vel += dv;
-            let dw = (omega_target - robot.omega_rad_per_s).clamp(-spec.max_alpha_rad_per_s2 * dt_s, spec.max_alpha_rad_per_s2 * dt_s);
+            let dw = (omega_target - robot.omega_rad_per_s)
+                .clamp(-spec.max_alpha_rad_per_s2 * dt_s, spec.max_alpha_rad_per_s2 * dt_s);
             robot.omega_rad_per_s += dw;
             robot.pos += robot.vel * dt_s;
             robot.heading_rad = wrap_angle(robot.heading_rad + robot.omega_rad_per_s * dt_s);
@@ -270,7 +277,11 @@ impl Physics {
             if self.ball.sliding && speed <= self.ball.roll_below_mm_per_s {
                 self.ball.sliding = false;
             }
-            let decel = if self.ball.sliding { self.ball_spec.slide_decel_mm_per_s2 } else { self.ball_spec.roll_decel_mm_per_s2 };
+            let decel = if self.ball.sliding {
+                self.ball_spec.slide_decel_mm_per_s2
+            } else {
+                self.ball_spec.roll_decel_mm_per_s2
+            };
             let new_speed = (speed - decel * dt_s).max(0.0);
             self.ball.vel = self.ball.vel * (new_speed / speed);
         }
@@ -284,7 +295,8 @@ impl Physics {
             let local = (self.ball.pos - r.pos).rotate(-r.heading_rad);
             let m = motors.get(i).copied().unwrap_or_default();
             let half_w = spec.front_half_width_mm();
-            let at_front = local.x >= spec.front_mm - 1.0 && local.x <= spec.front_mm + br + 2.0 && local.y.abs() <= half_w;
+            let at_front =
+                local.x >= spec.front_mm - 1.0 && local.x <= spec.front_mm + br + 2.0 && local.y.abs() <= half_w;
             if at_front {
                 self.touch(i, events);
                 if m.kick_mm_per_s > 0.0 {
@@ -299,7 +311,7 @@ impl Physics {
                 }
                 // Bounce off the flat face.
                 let n = V2::from_angle(r.heading_rad);
-                self.bounce(r.pos + n * spec.front_mm + n * br, n, r.vel, self.ball_spec.robot_restitution, i, events);
+                self.bounce(r.pos + n * spec.front_mm + n * br, n, r.vel, self.ball_spec.robot_restitution);
                 continue;
             }
             let d = self.ball.pos - r.pos;
@@ -307,7 +319,7 @@ impl Physics {
             if dist < spec.radius_mm + br && dist > 1e-9 && local.x < spec.front_mm {
                 let n = d * (1.0 / dist);
                 self.touch(i, events);
-                self.bounce(r.pos + n * (spec.radius_mm + br), n, r.vel, self.ball_spec.robot_restitution, i, events);
+                self.bounce(r.pos + n * (spec.radius_mm + br), n, r.vel, self.ball_spec.robot_restitution);
             }
         }
         self.collide_ball_walls();
@@ -315,7 +327,7 @@ impl Physics {
     }
 
     /// Moves the ball out to `surface` along `normal` and reflects its velocity relative to `surface_vel`.
-    fn bounce(&mut self, surface: V2, normal: V2, surface_vel: V2, restitution: f64, _robot: usize, _events: &mut Vec<PhysicsEvent>) {
+    fn bounce(&mut self, surface: V2, normal: V2, surface_vel: V2, restitution: f64) {
         let depth = (surface - self.ball.pos).dot(normal);
         if depth > 0.0 {
             self.ball.pos += normal * depth;
@@ -384,17 +396,12 @@ impl Physics {
 
     fn check_goal(&mut self, events: &mut Vec<PhysicsEvent>) {
         let f = &self.field;
-        let hl = f.half_length_mm();
-        let crossed = self.ball.pos.x.abs() > hl + self.ball_spec.radius_mm;
-        if crossed && self.ball.pos.y.abs() < f.goal_width_mm / 2.0 && !matches!(events.last(), Some(PhysicsEvent::Goal { .. })) {
+        let crossed = self.ball.pos.x.abs() > f.half_length_mm() + self.ball_spec.radius_mm;
+        if crossed && self.ball.pos.y.abs() < f.goal_width_mm / 2.0 && !self.goal_reported {
+            self.goal_reported = true;
+            self.ball_in_goal = true;
             let side = if self.ball.pos.x > 0.0 { Side::Positive } else { Side::Negative };
-            if !self.ball_in_goal || self.ball.held_by.is_some() {
-                self.ball_in_goal = true;
-            }
-            if !self.goal_reported {
-                self.goal_reported = true;
-                events.push(PhysicsEvent::Goal { side });
-            }
+            events.push(PhysicsEvent::Goal { side });
         }
     }
 }

@@ -124,7 +124,10 @@ impl Preset {
     fn check(&self, source: &str) -> Result<(), RecorderError> {
         let bad = |reason: String| Err(RecorderError::Config { path: source.to_owned(), reason });
         if !(1..=16).contains(&self.robots_per_team) {
-            return bad(format!("robots_per_team = {}: give 1 to 16 (the patterns tell 16 ids apart)", self.robots_per_team));
+            return bad(format!(
+                "robots_per_team = {}: give 1 to 16 (the patterns tell 16 ids apart)",
+                self.robots_per_team
+            ));
         }
         let f = &self.field;
         for (key, v) in [
@@ -148,7 +151,10 @@ impl Preset {
             ));
         }
         if f.goal_depth_mm >= f.boundary_mm {
-            return bad(format!("field.goal_depth_mm = {} must be less than field.boundary_mm = {}", f.goal_depth_mm, f.boundary_mm));
+            return bad(format!(
+                "field.goal_depth_mm = {} must be less than field.boundary_mm = {}",
+                f.goal_depth_mm, f.boundary_mm
+            ));
         }
         let mut ids: Vec<u8> = self.cameras.iter().map(|c| c.camera_id).collect();
         ids.sort_unstable();
@@ -158,7 +164,10 @@ impl Preset {
         }
         for c in &self.cameras {
             if c.position_mm[2] <= self.robot.height_mm || c.width_px == 0 || c.height_px == 0 || c.focal_px <= 0.0 {
-                return bad(format!("camera {}: needs position z above the robots and a positive size and focal length", c.camera_id));
+                return bad(format!(
+                    "camera {}: needs position z above the robots and a positive size and focal length",
+                    c.camera_id
+                ));
             }
         }
         Ok(())

@@ -1,0 +1,112 @@
+//! Figures of the simulator itself: what the firmware's stability control
+//! buys (`wingers eval drift`) and how fast the simulator runs (`wingers
+//! bench sim`).
+
+use super::{DriveCommand, Preset, SimConfig, Simulation, TeamControl, V2, wrap_angle};
+use crate::RecorderError;
+use pipeline::{Team, TimeNs};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Drift of robots told to drive straight.
+#[derive(Debug, Clone, Serialize)]
+pub struct DriftFigures {
+    /// Robots × seeds measured.
+    pub runs: u32,
+    /// Commanded speed, mm/s.
+    pub speed_mm_per_s: f64,
+    /// Time driven, s.
+    pub seconds: f64,
+    /// Mean absolute heading change, degrees.
+    pub heading_drift_deg: f64,
+    /// Mean sideways distance from the straight line, millimetres.
+    pub path_drift_mm: f64,
+}
+
+/// Every robot of `preset` drives straight ahead at `speed_mm_per_s` for
+/// `seconds` on lanes 500 mm apart, over `seeds` seeds (each seed gives the
+/// wheels a different imbalance), with the stability control on or off.
+pub fn drift(preset: &Preset, stability: bool, seeds: u64, speed_mm_per_s: f64, seconds: f64) -> DriftFigures {
+    let (mut heading, mut path, mut n) = (0.0, 0.0, 0u32);
+    for seed in 0..seeds {
+        let mut config = SimConfig::new(preset.clone(), seed);
+        config.blue = TeamControl::External;
+        config.yellow = TeamControl::External;
+        config.stability = stability;
+        config.radio_loss = 0.0;
+        config.vision = None;
+        let mut s = Simulation::new(config);
+        let lanes = s.physics.robots.len() as f64;
+        let start_x = -preset.field.half_length_mm() + 300.0;
+        for (i, r) in s.physics.robots.iter_mut().enumerate() {
+            r.pos = V2::new(start_x, (i as f64 - (lanes - 1.0) / 2.0) * 500.0);
+            r.heading_rad = 0.0;
+        }
+        let robots: Vec<(Team, u8)> = s.physics.robots.iter().map(|r| (r.team, r.robot_id)).collect();
+        let mut out = Vec::new();
+        let ticks = (seconds / super::COMMAND_INTERVAL.as_secs_f64()).round() as u32;
+        for _ in 0..ticks {
+            for &(team, id) in &robots {
+                s.send(team, id, DriveCommand { forward_mm_per_s: speed_mm_per_s, ..Default::default() });
+            }
+            let until = s.now() + super::COMMAND_INTERVAL;
+            s.run_until(until, &mut out);
+        }
+        for (i, r) in s.physics.robots.iter().enumerate() {
+            let y0 = (i as f64 - (lanes - 1.0) / 2.0) * 500.0;
+            heading += wrap_angle(r.heading_rad).abs();
+            path += (r.pos.y - y0).abs();
+            n += 1;
+        }
+    }
+    DriftFigures {
+        runs: n,
+        speed_mm_per_s,
+        seconds,
+        heading_drift_deg: heading / f64::from(n.max(1)) * 180.0 / std::f64::consts::PI,
+        path_drift_mm: path / f64::from(n.max(1)),
+    }
+}
+
+/// How fast the simulator runs, on this thread.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimBench {
+    /// Robots on the field.
+    pub robots: usize,
+    /// Physics and firmware only, simulated seconds per wall second.
+    pub physics_x_real_time: f64,
+    /// A whole detection-level match (two halves), wall seconds.
+    pub match_wall_s: f64,
+    /// Its simulated length, seconds.
+    pub match_sim_s: f64,
+    /// Messages it produced.
+    pub match_messages: usize,
+    /// Final score, blue : yellow.
+    pub score: (u32, u32),
+}
+
+/// Measures physics speed over `physics_s` simulated seconds and one full
+/// detection-level match on `preset`.
+pub fn bench(preset: &Preset, physics_s: f64, seed: u64) -> Result<SimBench, RecorderError> {
+    let mut config = SimConfig::new(preset.clone(), seed);
+    config.vision = None;
+    let mut s = Simulation::new(config);
+    let mut out = Vec::new();
+    let start = Instant::now();
+    s.run_until(TimeNs((physics_s * 1e9) as i64), &mut out);
+    let physics_x_real_time = s.now().as_secs_f64() / start.elapsed().as_secs_f64();
+    let robots = s.physics.robots.len();
+
+    let mut s = Simulation::new(SimConfig::new(preset.clone(), seed));
+    let mut out = Vec::new();
+    let start = Instant::now();
+    s.run_until(TimeNs::from_secs(100_000), &mut out);
+    Ok(SimBench {
+        robots,
+        physics_x_real_time,
+        match_wall_s: start.elapsed().as_secs_f64(),
+        match_sim_s: s.now().as_secs_f64(),
+        match_messages: out.len(),
+        score: (s.referee.score_blue, s.referee.score_yellow),
+    })
+}

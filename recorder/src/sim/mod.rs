@@ -1,0 +1,304 @@
+//! The simulated field: the embedded default when no cameras or robots are
+//! attached, and the ground truth every accuracy figure is measured against.
+//!
+//! A [`Simulation`] steps physics at a fixed 1 ms, runs each robot's
+//! firmware, the auto-referee and the built-in teams at the seed's 33 ms
+//! command interval, and emits what the cameras would deliver at 60 fps per
+//! camera: detections with realistic noise, misses and delay. It is
+//! lockstep and deterministic from its seed; pacing it to the wall clock is
+//! the caller's choice.
+
+mod detections;
+pub mod eval;
+mod firmware;
+mod geom;
+mod opponent;
+mod physics;
+mod preset;
+mod referee;
+
+pub use detections::VisionNoise;
+pub use firmware::{DriveCommand, Firmware, LINK_TIMEOUT_S};
+pub use geom::{V2, wrap_angle};
+pub use opponent::OpponentStyle;
+pub use physics::{BallBody, MotorCommand, Physics, PhysicsEvent, RobotBody};
+pub use preset::{BUILTIN_PRESETS, BallSpec, CameraMount, Preset, RobotSpec};
+pub use referee::{AutoReferee, PlayState, defended_side};
+
+use crate::LogEntry;
+use pipeline::{BallTruth, CameraModel, Message, RobotTruth, SeededRng, SimTruth, Team, TimeNs};
+use std::collections::VecDeque;
+
+/// Physics step.
+pub const PHYSICS_STEP: TimeNs = TimeNs::from_millis(1);
+/// The seed's command interval (30 packets a second).
+pub const COMMAND_INTERVAL: TimeNs = TimeNs(33_333_333);
+
+/// Who drives a team.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TeamControl {
+    /// The simulator's built-in team.
+    Builtin(OpponentStyle),
+    /// Commands come from outside through [`Simulation::send`] (our pipeline).
+    External,
+}
+
+/// What to simulate.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// Field, robots, ball, cameras.
+    pub preset: Preset,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Blue team (defends negative x in the first half, kicks off).
+    pub blue: TeamControl,
+    /// Yellow team.
+    pub yellow: TeamControl,
+    /// Firmware stability control on.
+    pub stability: bool,
+    /// Wheel slip and drift on.
+    pub slip: bool,
+    /// Radio packets lost, as a share.
+    pub radio_loss: f64,
+    /// Camera frames per second per camera.
+    pub fps: u32,
+    /// Detection noise, misses and delay; `None` for no camera output.
+    pub vision: Option<VisionNoise>,
+    /// Ground truth at every camera frame as well as every command tick.
+    pub truth_per_frame: bool,
+}
+
+impl SimConfig {
+    /// A match of two built-in teams on `preset`.
+    pub fn new(preset: Preset, seed: u64) -> SimConfig {
+        SimConfig {
+            preset,
+            seed,
+            blue: TeamControl::Builtin(OpponentStyle::Balanced),
+            yellow: TeamControl::Builtin(OpponentStyle::Balanced),
+            stability: true,
+            slip: true,
+            radio_loss: 0.03,
+            fps: 60,
+            vision: Some(VisionNoise::realistic()),
+            truth_per_frame: false,
+        }
+    }
+}
+
+/// A simulated match in progress.
+pub struct Simulation {
+    config: SimConfig,
+    /// Bodies and motion.
+    pub physics: Physics,
+    /// The referee.
+    pub referee: AutoReferee,
+    firmware: Vec<Firmware>,
+    cameras: Vec<CameraModel>,
+    now: TimeNs,
+    next_command: TimeNs,
+    next_frame: Vec<TimeNs>,
+    frame_seq: Vec<u32>,
+    rng: SeededRng,
+    delayed: VecDeque<LogEntry>,
+    external: Vec<(Team, u8, DriveCommand)>,
+    events: Vec<PhysicsEvent>,
+    motors: Vec<MotorCommand>,
+    /// Radio packets sent and lost, for the record.
+    pub radio_sent: u64,
+    /// Radio packets lost.
+    pub radio_lost: u64,
+}
+
+impl Simulation {
+    /// Sets up the match; the first step starts the first half.
+    pub fn new(config: SimConfig) -> Simulation {
+        let p = &config.preset;
+        let mut physics =
+            Physics::new(p.field.clone(), p.robot.clone(), p.ball.clone(), p.robots_per_team, config.seed);
+        physics.slip = config.slip;
+        let firmware =
+            (0..physics.robots.len()).map(|i| Firmware::new(config.stability, config.seed, i as u64)).collect();
+        let cameras: Vec<CameraModel> = p
+            .cameras
+            .iter()
+            .map(|c| {
+                CameraModel::looking_down(c.camera_id, c.position_mm, c.width_px, c.height_px, c.focal_px, c.kappa1)
+            })
+            .collect();
+        let period = 1_000_000_000 / i64::from(config.fps.max(1));
+        // Cameras are not synchronised: each starts a fraction of a frame later.
+        let next_frame = (0..cameras.len()).map(|i| TimeNs(i as i64 * period / cameras.len().max(1) as i64)).collect();
+        Simulation {
+            referee: AutoReferee::new(p.half_duration_s, Team::Blue),
+            motors: vec![MotorCommand::default(); physics.robots.len()],
+            physics,
+            firmware,
+            frame_seq: vec![0; cameras.len()],
+            cameras,
+            now: TimeNs::ZERO,
+            next_command: TimeNs::ZERO,
+            next_frame,
+            rng: SeededRng::new(config.seed, 0xCA3E),
+            delayed: VecDeque::new(),
+            external: Vec::new(),
+            events: Vec::new(),
+            radio_sent: 0,
+            radio_lost: 0,
+            config,
+        }
+    }
+
+    /// Simulation time.
+    pub fn now(&self) -> TimeNs {
+        self.now
+    }
+
+    /// The camera models (the truth a calibration should find).
+    pub fn cameras(&self) -> &[CameraModel] {
+        &self.cameras
+    }
+
+    /// Whether the match is over.
+    pub fn finished(&self) -> bool {
+        self.referee.stage() == pipeline::GameState::PostGame
+    }
+
+    /// Commands for an externally driven team, taken at the next command tick.
+    pub fn send(&mut self, team: Team, robot_id: u8, command: DriveCommand) {
+        self.external.retain(|(t, id, _)| !(*t == team && *id == robot_id));
+        self.external.push((team, robot_id, command));
+    }
+
+    /// The ground truth now.
+    pub fn truth(&self) -> SimTruth {
+        let p = &self.physics;
+        let robots = p
+            .robots
+            .iter()
+            .filter(|r| r.active)
+            .map(|r| RobotTruth {
+                team: r.team,
+                robot_id: r.robot_id,
+                x_mm: r.pos.x,
+                y_mm: r.pos.y,
+                heading_rad: r.heading_rad,
+                vx_mm_per_s: r.vel.x,
+                vy_mm_per_s: r.vel.y,
+                omega_rad_per_s: r.omega_rad_per_s,
+                visible_to_cameras: self.seen_by(r.pos, p.robot_spec.height_mm, p.robot_spec.radius_mm),
+            })
+            .collect();
+        SimTruth {
+            sim_ns: self.now,
+            robots,
+            ball: BallTruth {
+                x_mm: p.ball.pos.x,
+                y_mm: p.ball.pos.y,
+                z_mm: p.ball_spec.radius_mm,
+                vx_mm_per_s: p.ball.vel.x,
+                vy_mm_per_s: p.ball.vel.y,
+                visible_to_cameras: self.seen_by(p.ball.pos, p.ball_spec.radius_mm, p.ball_spec.radius_mm),
+            },
+        }
+    }
+
+    /// Cameras whose image holds the whole disc of `radius_mm` at `height_mm` around `pos`, sorted.
+    fn seen_by(&self, pos: V2, height_mm: f64, radius_mm: f64) -> Vec<u8> {
+        self.cameras
+            .iter()
+            .filter(|c| {
+                // The disc's image radius, from the centre's distance below the camera.
+                let margin_px = c.focal_px * radius_mm / (c.position_mm[2] - height_mm).max(1.0);
+                c.project([pos.x, pos.y, height_mm]).is_some_and(|(u, v)| {
+                    u >= margin_px
+                        && v >= margin_px
+                        && u < f64::from(c.width_px) - margin_px
+                        && v < f64::from(c.height_px) - margin_px
+                })
+            })
+            .map(|c| c.camera_id)
+            .collect()
+    }
+
+    /// Advances one physics step, appending every message now due to `out`
+    /// (referee updates, truth, delayed detections), in receive-time order.
+    pub fn step(&mut self, out: &mut Vec<LogEntry>) {
+        let dt_s = PHYSICS_STEP.as_secs_f64();
+        if self.now >= self.next_command {
+            self.command_tick(out);
+            self.next_command = self.next_command + COMMAND_INTERVAL;
+        }
+        for (i, fw) in self.firmware.iter_mut().enumerate() {
+            self.motors[i] = fw.motors(&self.physics.robots[i], dt_s);
+        }
+        self.events.clear();
+        self.physics.step(dt_s, &self.motors, &mut self.events);
+        self.now = self.now + PHYSICS_STEP;
+        let mut updates = Vec::new();
+        self.referee.step(self.now, &mut self.physics, &self.events, &mut updates);
+        for u in updates {
+            out.push(LogEntry::at(self.now, Message::Referee(u)));
+        }
+        for cam in 0..self.cameras.len() {
+            if self.now >= self.next_frame[cam] {
+                self.capture(cam, out);
+                self.next_frame[cam] = self.next_frame[cam] + TimeNs(1_000_000_000 / i64::from(self.config.fps.max(1)));
+            }
+        }
+        while self.delayed.front().is_some_and(|e| e.receive_ns <= self.now) {
+            if let Some(e) = self.delayed.pop_front() {
+                out.push(e);
+            }
+        }
+    }
+
+    fn command_tick(&mut self, out: &mut Vec<LogEntry>) {
+        let play = self.referee.play();
+        let stage = self.referee.stage();
+        for (team, control) in [(Team::Blue, self.config.blue), (Team::Yellow, self.config.yellow)] {
+            let commands: Vec<(u8, DriveCommand)> = match control {
+                TeamControl::Builtin(style) => opponent::plan(team, style, &self.physics, play, stage),
+                TeamControl::External => {
+                    self.external.iter().filter(|(t, _, _)| *t == team).map(|(_, id, c)| (*id, *c)).collect()
+                }
+            };
+            for (robot_id, command) in commands {
+                self.radio_sent += 1;
+                if self.rng.chance(self.config.radio_loss) {
+                    self.radio_lost += 1;
+                    continue;
+                }
+                if let Some(i) = self.physics.index_of(team, robot_id) {
+                    self.firmware[i].receive(command);
+                }
+            }
+        }
+        out.push(LogEntry::at(self.now, Message::SimTruth(self.truth())));
+    }
+
+    fn capture(&mut self, cam: usize, out: &mut Vec<LogEntry>) {
+        let capture = self.now;
+        if self.config.truth_per_frame {
+            out.push(LogEntry::at(capture, Message::SimTruth(self.truth())));
+        }
+        let seq = self.frame_seq[cam];
+        self.frame_seq[cam] = seq.wrapping_add(1);
+        let Some(noise) = self.config.vision.clone() else { return };
+        let truth = self.truth();
+        let detections = noise.observe(&self.cameras[cam], seq, capture, &truth, &mut self.rng);
+        let receive = capture + noise.delay;
+        self.delayed.push_back(LogEntry {
+            receive_ns: receive,
+            capture_ns: capture,
+            message: Message::Detections(detections),
+        });
+    }
+
+    /// Runs until `until` (or the end of the match), appending messages to `out`.
+    pub fn run_until(&mut self, until: TimeNs, out: &mut Vec<LogEntry>) {
+        while self.now < until && !self.finished() {
+            self.step(out);
+        }
+    }
+}

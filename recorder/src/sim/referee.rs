@@ -1,0 +1,262 @@
+//! The auto-referee: kick-offs, goals and the score, ball out of play and
+//! free kicks, stop and halt, two halves. It speaks in `RefereeUpdate`s, the
+//! messages a real referee source gives, and places the ball itself where a
+//! human would (the simulator's stand-in for ball placement).
+
+use super::geom::V2;
+use super::physics::{Physics, PhysicsEvent};
+use pipeline::{GameState, Point2Mm, RefereeCommand, RefereeUpdate, Side, Team, TimeNs};
+
+/// Seconds between a stop and the restart that follows it.
+const STOP_S: f64 = 2.0;
+/// Seconds a prepared restart may wait before play is forced on.
+const RESTART_TIMEOUT_S: f64 = 10.0;
+/// Seconds without the ball moving before play is restarted.
+const STUCK_S: f64 = 15.0;
+/// Half time, seconds.
+const HALF_TIME_S: f64 = 5.0;
+
+/// Which side a team defends in a half (blue defends negative x in the first half).
+pub fn defended_side(team: Team, stage: GameState) -> Side {
+    let first = match team {
+        Team::Blue => Side::Negative,
+        Team::Yellow => Side::Positive,
+    };
+    if stage == GameState::SecondHalf { first.opposite() } else { first }
+}
+
+fn other(team: Team) -> Team {
+    match team {
+        Team::Blue => Team::Yellow,
+        Team::Yellow => Team::Blue,
+    }
+}
+
+/// What play is doing, for the teams.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlayState {
+    /// Everyone still.
+    Halt,
+    /// Keep away from the ball.
+    Stop,
+    /// Get into kick-off positions; `team` kicks off.
+    PrepareKickoff(Team),
+    /// `team` may take the kick-off now.
+    Kickoff(Team),
+    /// `team` takes a free kick; the others keep away.
+    FreeKick(Team),
+    /// The ball is in play.
+    Running,
+}
+
+struct Pending {
+    at_ns: TimeNs,
+    command: RefereeCommand,
+}
+
+/// The referee's state.
+pub struct AutoReferee {
+    half_ns: TimeNs,
+    stage: GameState,
+    stage_start_ns: TimeNs,
+    command: RefereeCommand,
+    command_seq: u32,
+    /// Blue goals.
+    pub score_blue: u32,
+    /// Yellow goals.
+    pub score_yellow: u32,
+    play: PlayState,
+    pending: Vec<Pending>,
+    restart_ball: V2,
+    restart_since_ns: TimeNs,
+    last_ball: V2,
+    ball_still_since_ns: TimeNs,
+    first_kickoff: Team,
+}
+
+impl AutoReferee {
+    /// A referee for halves of `half_duration_s`; `first_kickoff` starts the match.
+    pub fn new(half_duration_s: f64, first_kickoff: Team) -> AutoReferee {
+        AutoReferee {
+            half_ns: TimeNs((half_duration_s * 1e9) as i64),
+            stage: GameState::PreGame,
+            stage_start_ns: TimeNs::ZERO,
+            command: RefereeCommand::Halt,
+            command_seq: 0,
+            score_blue: 0,
+            score_yellow: 0,
+            play: PlayState::Halt,
+            pending: Vec::new(),
+            restart_ball: V2::ZERO,
+            restart_since_ns: TimeNs::ZERO,
+            last_ball: V2::ZERO,
+            ball_still_since_ns: TimeNs::ZERO,
+            first_kickoff,
+        }
+    }
+
+    /// The match phase.
+    pub fn stage(&self) -> GameState {
+        self.stage
+    }
+
+    /// What play is doing.
+    pub fn play(&self) -> PlayState {
+        self.play
+    }
+
+    /// The last command given.
+    pub fn command(&self) -> RefereeCommand {
+        self.command
+    }
+
+    fn issue(&mut self, now: TimeNs, command: RefereeCommand, placed: Option<V2>, out: &mut Vec<RefereeUpdate>) {
+        self.command = command;
+        self.command_seq += 1;
+        self.play = match command {
+            RefereeCommand::Halt | RefereeCommand::Timeout(_) => PlayState::Halt,
+            RefereeCommand::Stop | RefereeCommand::Goal(_) => PlayState::Stop,
+            RefereeCommand::PrepareKickoff(t) => PlayState::PrepareKickoff(t),
+            RefereeCommand::PreparePenalty(t) => PlayState::FreeKick(t),
+            RefereeCommand::NormalStart => match self.play {
+                PlayState::PrepareKickoff(t) => PlayState::Kickoff(t),
+                _ => PlayState::Running,
+            },
+            RefereeCommand::ForceStart => PlayState::Running,
+            RefereeCommand::FreeKick(t) => PlayState::FreeKick(t),
+        };
+        let remaining = match self.stage {
+            GameState::FirstHalf | GameState::SecondHalf => self.half_ns - (now - self.stage_start_ns),
+            GameState::HalfTime => TimeNs((HALF_TIME_S * 1e9) as i64) - (now - self.stage_start_ns),
+            _ => TimeNs::ZERO,
+        };
+        out.push(RefereeUpdate {
+            command_seq: self.command_seq,
+            command,
+            stage: self.stage,
+            stage_remaining_ns: TimeNs(remaining.0.max(0)),
+            score_blue: self.score_blue,
+            score_yellow: self.score_yellow,
+            designated_position: placed.map(V2::point),
+        });
+    }
+
+    fn schedule(&mut self, now: TimeNs, after_s: f64, command: RefereeCommand) {
+        self.pending.push(Pending { at_ns: now + TimeNs((after_s * 1e9) as i64), command });
+    }
+
+    fn start_half(
+        &mut self,
+        now: TimeNs,
+        stage: GameState,
+        kickoff: Team,
+        physics: &mut Physics,
+        out: &mut Vec<RefereeUpdate>,
+    ) {
+        self.stage = stage;
+        self.stage_start_ns = now;
+        self.pending.clear();
+        physics.place_ball(V2::ZERO);
+        self.issue(now, RefereeCommand::PrepareKickoff(kickoff), Some(V2::ZERO), out);
+        self.schedule(now, STOP_S, RefereeCommand::NormalStart);
+        self.restart_ball = V2::ZERO;
+        self.restart_since_ns = now;
+    }
+
+    /// Advances to `now` after a physics step with `events`; returns the updates given.
+    pub fn step(&mut self, now: TimeNs, physics: &mut Physics, events: &[PhysicsEvent], out: &mut Vec<RefereeUpdate>) {
+        match self.stage {
+            GameState::PreGame => {
+                self.start_half(now, GameState::FirstHalf, self.first_kickoff, physics, out);
+                return;
+            }
+            GameState::PostGame => return,
+            GameState::HalfTime => {
+                if now - self.stage_start_ns >= TimeNs((HALF_TIME_S * 1e9) as i64) {
+                    self.start_half(now, GameState::SecondHalf, other(self.first_kickoff), physics, out);
+                }
+                return;
+            }
+            GameState::FirstHalf | GameState::SecondHalf => {}
+        }
+        if now - self.stage_start_ns >= self.half_ns {
+            let next = if self.stage == GameState::FirstHalf { GameState::HalfTime } else { GameState::PostGame };
+            self.stage = next;
+            self.stage_start_ns = now;
+            self.pending.clear();
+            self.issue(now, RefereeCommand::Halt, None, out);
+            return;
+        }
+        // Scheduled restarts.
+        if let Some(i) = self.pending.iter().position(|p| p.at_ns <= now) {
+            let p = self.pending.remove(i);
+            self.issue(now, p.command, None, out);
+            self.restart_ball = physics.ball.pos;
+            self.restart_since_ns = now;
+        }
+        let ball = physics.ball.pos;
+        match self.play {
+            PlayState::Kickoff(_) | PlayState::FreeKick(_) => {
+                if ball.dist(self.restart_ball) > 50.0 {
+                    self.play = PlayState::Running;
+                    self.ball_still_since_ns = now;
+                } else if now - self.restart_since_ns >= TimeNs((RESTART_TIMEOUT_S * 1e9) as i64) {
+                    self.issue(now, RefereeCommand::ForceStart, None, out);
+                }
+            }
+            PlayState::Running => {
+                if let Some(side) = events.iter().find_map(|e| match e {
+                    PhysicsEvent::Goal { side } => Some(*side),
+                    _ => None,
+                }) {
+                    let scorer = if defended_side(Team::Blue, self.stage) == side { Team::Yellow } else { Team::Blue };
+                    match scorer {
+                        Team::Blue => self.score_blue += 1,
+                        Team::Yellow => self.score_yellow += 1,
+                    }
+                    self.issue(now, RefereeCommand::Goal(scorer), None, out);
+                    physics.place_ball(V2::ZERO);
+                    self.issue(now, RefereeCommand::Stop, Some(V2::ZERO), out);
+                    self.schedule(now, STOP_S, RefereeCommand::PrepareKickoff(other(scorer)));
+                    self.schedule(now, 2.0 * STOP_S, RefereeCommand::NormalStart);
+                    return;
+                }
+                // Over the goal line between the posts is a goal about to be counted, not out.
+                let entering_goal =
+                    ball.y.abs() < physics.field.goal_width_mm / 2.0 && ball.x.abs() > physics.field.half_length_mm();
+                let out_of_play = !physics.field.contains(ball.point()) && !entering_goal;
+                if out_of_play {
+                    let last = physics.last_touch.map(|(t, _)| t).unwrap_or(Team::Blue);
+                    let spot = restart_spot(physics, ball);
+                    physics.place_ball(spot);
+                    self.issue(now, RefereeCommand::Stop, Some(spot), out);
+                    self.schedule(now, STOP_S, RefereeCommand::FreeKick(other(last)));
+                    return;
+                }
+                if ball.dist(self.last_ball) > 100.0 {
+                    self.last_ball = ball;
+                    self.ball_still_since_ns = now;
+                } else if now - self.ball_still_since_ns >= TimeNs((STUCK_S * 1e9) as i64) {
+                    self.issue(now, RefereeCommand::Stop, Some(ball), out);
+                    self.schedule(now, STOP_S, RefereeCommand::ForceStart);
+                    self.ball_still_since_ns = now;
+                }
+            }
+            PlayState::Halt | PlayState::Stop | PlayState::PrepareKickoff(_) => {}
+        }
+    }
+}
+
+/// Where play restarts after the ball left the field at `exit`: 200 mm inside
+/// the lines, out of the defence areas.
+fn restart_spot(physics: &Physics, exit: V2) -> V2 {
+    let f = &physics.field;
+    let mut x = exit.x.clamp(-f.half_length_mm() + 200.0, f.half_length_mm() - 200.0);
+    let y = exit.y.clamp(-f.half_width_mm() + 200.0, f.half_width_mm() - 200.0);
+    for side in [Side::Negative, Side::Positive] {
+        if f.in_defence_area(side, Point2Mm { x_mm: x, y_mm: y }) {
+            x = side.sign() * (f.half_length_mm() - f.defence_depth_mm - 200.0);
+        }
+    }
+    V2::new(x, y)
+}

@@ -1,0 +1,147 @@
+//! The simulated field as a whole: lockstep determinism, physics that
+//! behaves like the real thing where it matters (kicks, sliding and
+//! rolling, walls), a built-in team that scores against one that stands
+//! still, a referee that keeps the match going, and firmware whose
+//! stability control reduces drift.
+
+use pipeline::{GameState, Message, RefereeCommand, Team, TimeNs};
+use recorder::LogEntry;
+use recorder::sim::{MotorCommand, OpponentStyle, Physics, Preset, SimConfig, Simulation, TeamControl, V2};
+
+fn sim(seed: u64, blue: TeamControl, yellow: TeamControl) -> Simulation {
+    let mut config = SimConfig::new(Preset::load("small-2005").unwrap(), seed);
+    config.blue = blue;
+    config.yellow = yellow;
+    Simulation::new(config)
+}
+
+#[test]
+fn lockstep_runs_with_one_seed_are_identical() {
+    let run = |seed| {
+        let mut s =
+            sim(seed, TeamControl::Builtin(OpponentStyle::Balanced), TeamControl::Builtin(OpponentStyle::Aggressive));
+        let mut out = Vec::new();
+        s.run_until(TimeNs::from_secs(20), &mut out);
+        out
+    };
+    let a = run(4);
+    assert_eq!(a, run(4));
+    assert_ne!(a, run(5));
+    assert!(a.iter().any(|e| matches!(e.message, Message::Detections(_))));
+}
+
+#[test]
+fn the_builtin_team_scores_against_a_team_that_stands_still() {
+    let mut s = sim(1, TeamControl::Builtin(OpponentStyle::Idle), TeamControl::Builtin(OpponentStyle::Balanced));
+    let mut out = Vec::new();
+    s.run_until(TimeNs::from_secs(90), &mut out);
+    assert!(s.referee.score_yellow >= 1, "yellow scored {} in 90 s", s.referee.score_yellow);
+    assert_eq!(s.referee.score_blue, 0);
+    let goals: Vec<&LogEntry> = out
+        .iter()
+        .filter(|e| matches!(&e.message, Message::Referee(u) if u.command == RefereeCommand::Goal(Team::Yellow)))
+        .collect();
+    assert_eq!(goals.len() as u32, s.referee.score_yellow);
+}
+
+#[test]
+fn a_match_has_two_halves_and_ends() {
+    let mut preset = Preset::load("small-2005").unwrap();
+    preset.half_duration_s = 20.0;
+    let mut s = Simulation::new(SimConfig::new(preset, 3));
+    let mut out = Vec::new();
+    s.run_until(TimeNs::from_secs(120), &mut out);
+    assert!(s.finished());
+    let stages: Vec<GameState> = out
+        .iter()
+        .filter_map(|e| match &e.message {
+            Message::Referee(u) => Some(u.stage),
+            _ => None,
+        })
+        .collect();
+    for stage in [GameState::FirstHalf, GameState::HalfTime, GameState::SecondHalf, GameState::PostGame] {
+        assert!(stages.contains(&stage), "{stage:?} missing");
+    }
+    assert!(s.now() < TimeNs::from_secs(50), "ends after two halves and half time");
+}
+
+fn physics() -> Physics {
+    let p = Preset::load("small-2005").unwrap();
+    let mut physics = Physics::new(p.field, p.robot, p.ball, 1, 1);
+    physics.slip = false;
+    for r in &mut physics.robots {
+        r.active = false;
+    }
+    physics
+}
+
+#[test]
+fn a_kicked_ball_slides_then_rolls_at_five_sevenths() {
+    let mut p = physics();
+    p.place_ball(V2::new(-2000.0, 0.0));
+    p.ball.vel = V2::new(4000.0, 0.0);
+    p.ball.sliding = true;
+    p.ball.roll_below_mm_per_s = 4000.0 * 5.0 / 7.0;
+    let mut events = Vec::new();
+    let mut rolled_at = None;
+    for step in 0..3000 {
+        p.step(0.001, &[], &mut events);
+        if rolled_at.is_none() && !p.ball.sliding {
+            rolled_at = Some((step, p.ball.vel.norm()));
+        }
+    }
+    let (step, speed) = rolled_at.expect("the ball starts rolling");
+    assert!((speed - 4000.0 * 5.0 / 7.0).abs() < 10.0, "rolls from {speed}");
+    // 1143 mm/s lost at 3.4 m/s² takes about 0.34 s.
+    assert!((300..400).contains(&step), "slid for {step} ms");
+    assert!(p.ball.vel.norm() < 2857.0 - 0.35 * 2000.0, "rolling slows it further");
+}
+
+#[test]
+fn the_ball_bounces_off_the_wall_losing_speed() {
+    let mut p = physics();
+    p.place_ball(V2::new(0.0, 1500.0));
+    p.ball.vel = V2::new(0.0, 2000.0);
+    let mut events = Vec::new();
+    for _ in 0..600 {
+        p.step(0.001, &[], &mut events);
+    }
+    assert!(p.ball.vel.y < 0.0, "came back off the wall");
+    assert!(p.ball.vel.norm() < 2000.0 * 0.6 + 1.0);
+}
+
+#[test]
+fn a_robot_takes_the_ball_on_its_dribbler_and_kicks_it() {
+    let p0 = Preset::load("small-2005").unwrap();
+    let mut p = Physics::new(p0.field, p0.robot, p0.ball, 1, 1);
+    p.slip = false;
+    let kicker = p.index_of(Team::Blue, 0).unwrap();
+    for (i, r) in p.robots.iter_mut().enumerate() {
+        r.active = i == kicker;
+    }
+    p.robots[kicker].pos = V2::new(-1000.0, 0.0);
+    p.robots[kicker].heading_rad = 0.0;
+    p.place_ball(V2::new(-700.0, 0.0));
+    let mut motors = vec![MotorCommand::default(); p.robots.len()];
+    motors[kicker] = MotorCommand { forward_mm_per_s: 500.0, dribble: true, ..Default::default() };
+    let mut events = Vec::new();
+    for _ in 0..1500 {
+        p.step(0.001, &motors, &mut events);
+    }
+    assert_eq!(p.ball.held_by, Some((Team::Blue, 0)), "the dribbler holds the ball");
+    motors[kicker] = MotorCommand { kick_mm_per_s: 9000.0, ..Default::default() };
+    p.step(0.001, &motors, &mut events);
+    assert!(p.ball.held_by.is_none());
+    let speed = p.ball.vel.norm();
+    assert!(speed > 6000.0 && speed < 7100.0, "kicks are capped near 6.5 m/s, got {speed}");
+    assert!(events.iter().any(|e| matches!(e, recorder::sim::PhysicsEvent::Kick { .. })));
+}
+
+#[test]
+fn stability_control_reduces_drift() {
+    let preset = Preset::load("div-b").unwrap();
+    let off = recorder::sim::eval::drift(&preset, false, 3, 1500.0, 2.0);
+    let on = recorder::sim::eval::drift(&preset, true, 3, 1500.0, 2.0);
+    assert!(on.heading_drift_deg < off.heading_drift_deg / 3.0, "heading {on:?} with control, {off:?} without");
+    assert!(on.path_drift_mm < off.path_drift_mm / 2.0, "path {on:?} with control, {off:?} without");
+}
