@@ -32,8 +32,37 @@ enum Command {
     Eval(EvalCommand),
 }
 
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum VisionMode {
+    /// Detections with realistic noise, misses and delay; no frames (fast).
+    Detections,
+    /// Rendered camera frames (and no detections: vision makes those).
+    Rendered,
+}
+
 #[derive(Subcommand)]
 enum SimCommand {
+    /// Render what a camera sees at a moment of a simulated match, as a PNG.
+    Render {
+        /// Field preset: small-2005, div-b, or a preset .toml file.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// Lighting: uniform, gradient, shadows, lights-off, dim, warm.
+        #[arg(long, default_value = "uniform")]
+        scenario: recorder::sim::LightScenario,
+        /// Match time of the frame.
+        #[arg(long, value_parser = parse_time, default_value = "10s")]
+        time: TimeNs,
+        /// Which camera.
+        #[arg(long, default_value_t = 0)]
+        camera: u8,
+        /// Seed of the match.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The PNG to write.
+        #[arg(long, short)]
+        out: PathBuf,
+    },
     /// Play a match as fast as possible (lockstep, deterministic from the seed) and record it.
     Match {
         /// Field preset: small-2005, div-b, or a preset .toml file.
@@ -57,6 +86,12 @@ enum SimCommand {
         /// Record ground truth at every camera frame, not only every command tick.
         #[arg(long)]
         truth_per_frame: bool,
+        /// What the cameras deliver.
+        #[arg(long, value_enum, default_value_t = VisionMode::Detections)]
+        vision: VisionMode,
+        /// Lighting of rendered frames.
+        #[arg(long, default_value = "uniform")]
+        scenario: recorder::sim::LightScenario,
         /// The log to write.
         #[arg(long, short)]
         out: PathBuf,
@@ -446,6 +481,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             yellow,
             no_stability,
             truth_per_frame,
+            vision,
+            scenario,
             out,
             json,
         }) => {
@@ -456,6 +493,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
             config.yellow = TeamControl::Builtin(yellow);
             config.stability = !no_stability;
             config.truth_per_frame = truth_per_frame;
+            if vision == VisionMode::Rendered {
+                config.vision = None;
+                config.frames = Some(scenario);
+            }
             let mut meta = meta(seed);
             meta.config_toml = toml::to_string(&preset).context("cannot write the preset as TOML")?;
             meta.extra.insert("blue".into(), format!("{blue:?}"));
@@ -497,6 +538,30 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     report.messages()
                 );
             }
+        }
+        Command::Sim(SimCommand::Render { preset, scenario, time, camera, seed, out }) => {
+            use recorder::sim::{Preset, Renderer, SimConfig, Simulation};
+            let preset = Preset::load(&preset)?;
+            let mut sim = Simulation::new(SimConfig::new(preset.clone(), seed));
+            let index = sim
+                .cameras()
+                .iter()
+                .position(|c| c.camera_id == camera)
+                .with_context(|| format!("preset {} has no camera {camera}", preset.name))?;
+            let mut sink = Vec::new();
+            sim.run_until(time, &mut sink);
+            let renderer = Renderer::new(&preset, sim.cameras(), scenario, seed);
+            let frame = renderer.render(index, 0, sim.now(), &sim.truth());
+            recorder::sim::write_png(&frame, &out)?;
+            println!(
+                "{}: camera {camera} of {} at {:.3} s under {}, {}x{}",
+                out.display(),
+                preset.name,
+                sim.now().as_secs_f64(),
+                scenario.name(),
+                frame.width_px,
+                frame.height_px
+            );
         }
         Command::Eval(EvalCommand::Drift { preset, seeds, speed, seconds, json }) => {
             let preset = recorder::sim::Preset::load(&preset)?;
@@ -546,6 +611,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     b.match_messages,
                     b.score.0,
                     b.score.1
+                );
+                println!(
+                    "  rendering {}x{} (shadows): median {:.3} ms, p99 {:.3} ms per frame",
+                    b.render_size_px.0, b.render_size_px.1, b.render_ms_median, b.render_ms_p99
                 );
             }
         }

@@ -170,3 +170,49 @@ fn help_describes_every_command() {
         assert!(log_help.contains(sub), "{log_help}");
     }
 }
+
+#[test]
+fn a_simulated_match_is_recorded_and_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("match.mcap");
+    let said: serde_json::Value = serde_json::from_str(&ok(&[
+        "sim",
+        "match",
+        "--duration",
+        "30s",
+        "--blue",
+        "idle",
+        "--seed",
+        "1",
+        "--out",
+        log.to_str().unwrap(),
+        "--json",
+    ]))
+    .unwrap();
+    assert!(said["score_yellow"].as_u64().unwrap() >= 1, "the built-in team scores against idle robots: {said}");
+    let info: serde_json::Value = serde_json::from_str(&ok(&["log", "info", log.to_str().unwrap(), "--json"])).unwrap();
+    let topics: Vec<&str> = info["topics"].as_array().unwrap().iter().map(|t| t["topic"].as_str().unwrap()).collect();
+    for topic in ["/referee", "/sim/truth", "/camera/0/detections", "/camera/1/detections"] {
+        assert!(topics.contains(&topic), "{topic} missing: {topics:?}");
+    }
+    assert!(info["duration_s"].as_f64().unwrap() > 29.0);
+    // The preset that made it travels in the log.
+    let meta = ok(&["log", "export", log.to_str().unwrap(), "--topic", "/referee"]);
+    assert!(meta.contains("\"goal\""), "a goal was given");
+}
+
+#[test]
+fn sim_render_writes_a_png_and_refuses_a_missing_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("frame.png");
+    let said = ok(&["sim", "render", "--scenario", "shadows", "--time", "2s", "--out", png.to_str().unwrap()]);
+    assert!(said.contains("640x480"), "{said}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let err = fails(&["sim", "render", "--camera", "7", "--out", png.to_str().unwrap()]);
+    assert!(err.contains("no camera 7"), "{err}");
+    let err = fails(&["sim", "render", "--scenario", "disco", "--out", png.to_str().unwrap()]);
+    assert!(err.contains("lights-off"), "{err}");
+    let err = fails(&["sim", "match", "--preset", "div-c", "--out", png.to_str().unwrap()]);
+    assert!(err.contains("small-2005, div-b"), "{err}");
+}

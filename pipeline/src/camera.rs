@@ -32,16 +32,18 @@ pub struct CameraModel {
 }
 
 impl CameraModel {
-    /// A camera at `position_mm` looking straight down, image x along field x
-    /// and image y along field −y (so the image is the field seen from above).
+    /// A camera at `position_mm` looking straight down. With `yaw_rad` 0 the
+    /// image x axis runs along field x and image y along field −y (the field
+    /// seen from above); a yaw turns the image axes counter-clockwise.
     pub fn looking_down(
         camera_id: u8,
         position_mm: [f64; 3],
-        width_px: u32,
-        height_px: u32,
+        yaw_rad: f64,
+        (width_px, height_px): (u32, u32),
         focal_px: f64,
         kappa1: f64,
     ) -> CameraModel {
+        let (s, c) = (libm::sin(yaw_rad), libm::cos(yaw_rad));
         CameraModel {
             camera_id,
             width_px,
@@ -50,8 +52,8 @@ impl CameraModel {
             principal_x_px: f64::from(width_px) / 2.0,
             principal_y_px: f64::from(height_px) / 2.0,
             kappa1,
-            // Camera x = field x, camera y = −field y, camera z = −field z (down).
-            camera_from_field_rotation: [1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0],
+            // Camera x = (c, s, 0), camera y = (s, −c, 0), camera z = down.
+            camera_from_field_rotation: [c, s, 0.0, s, -c, 0.0, 0.0, 0.0, -1.0],
             position_mm,
         }
     }
@@ -129,15 +131,20 @@ mod tests {
     use proptest::prelude::*;
 
     fn camera() -> CameraModel {
-        CameraModel::looking_down(0, [-1225.0, 0.0, 4000.0], 640, 480, 560.0, -0.12)
+        CameraModel::looking_down(0, [-1225.0, 0.0, 4000.0], 0.3, (640, 480), 560.0, -0.12)
     }
 
     #[test]
     fn the_point_below_the_camera_is_the_principal_point() {
         let (u, v) = camera().project([-1225.0, 0.0, 0.0]).unwrap();
         assert!((u - 320.0).abs() < 1e-9 && (v - 240.0).abs() < 1e-9);
-        let (u, _) = camera().project([-1000.0, 0.0, 0.0]).unwrap();
-        assert!(u > 320.0, "field x grows to the right of the image");
+        let straight = CameraModel::looking_down(0, [0.0, 0.0, 4000.0], 0.0, (640, 480), 560.0, 0.0);
+        let (u, v) = straight.project([100.0, 0.0, 0.0]).unwrap();
+        assert!(u > 320.0 && (v - 240.0).abs() < 1e-9, "field x grows to the right of the image");
+        let turned =
+            CameraModel::looking_down(0, [0.0, 0.0, 4000.0], std::f64::consts::FRAC_PI_2, (640, 480), 560.0, 0.0);
+        let (u, v) = turned.project([100.0, 0.0, 0.0]).unwrap();
+        assert!((u - 320.0).abs() < 1e-9 && v > 240.0, "turned a quarter, field x runs down the image");
     }
 
     proptest! {

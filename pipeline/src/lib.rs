@@ -26,6 +26,7 @@ mod camera;
 mod error;
 mod field;
 mod msg;
+mod pattern;
 mod rng;
 mod time;
 
@@ -38,5 +39,6 @@ pub use msg::{
     RefereeUpdate, RobotCommand, RobotCommands, RobotDetection, RobotState, RobotTruth, SimTruth, StageLatency, Team,
     Tick, Timing, WorldState,
 };
+pub use pattern::{MarkerSpot, PatternLayout};
 pub use rng::SeededRng;
 pub use time::TimeNs;

@@ -145,3 +145,93 @@ fn stability_control_reduces_drift() {
     assert!(on.heading_drift_deg < off.heading_drift_deg / 3.0, "heading {on:?} with control, {off:?} without");
     assert!(on.path_drift_mm < off.path_drift_mm / 2.0, "path {on:?} with control, {off:?} without");
 }
+
+mod rendering {
+    use super::*;
+    use recorder::sim::{LightScenario, Renderer};
+
+    fn pixel(frame: &pipeline::CameraFrame, (u, v): (f64, f64)) -> [u8; 3] {
+        let i = (v as usize * frame.width_px as usize + u as usize) * 3;
+        [frame.data[i], frame.data[i + 1], frame.data[i + 2]]
+    }
+
+    /// A frame in play: every robot's team dot shows its team colour where
+    /// the camera model puts it, the carpet is green, and the same moment
+    /// renders to the same bytes.
+    #[test]
+    fn frames_show_what_the_truth_says_where_the_lens_puts_it() {
+        let preset = Preset::load("small-2005").unwrap();
+        let mut s = Simulation::new(SimConfig::new(preset.clone(), 2));
+        let mut sink = Vec::new();
+        s.run_until(TimeNs::from_secs(6), &mut sink);
+        let truth = s.truth();
+        let renderer = Renderer::new(&preset, s.cameras(), LightScenario::Uniform, 2);
+        let frame = renderer.render(0, 7, s.now(), &truth);
+        assert_eq!((frame.width_px, frame.height_px, frame.data.len()), (640, 480, 640 * 480 * 3));
+        frame.validate().unwrap();
+        assert_eq!(frame, renderer.render(0, 7, s.now(), &truth));
+        let cam = &s.cameras()[0];
+        let mut checked = 0;
+        for r in truth.robots.iter().filter(|r| r.visible_to_cameras.contains(&0)) {
+            let px = cam.project([r.x_mm, r.y_mm, preset.robot.height_mm]).unwrap();
+            let [red, green, blue] = pixel(&frame, px);
+            match r.team {
+                Team::Blue => assert!(blue > 150 && red < 90, "robot {} at {px:?}: {red} {green} {blue}", r.robot_id),
+                Team::Yellow => assert!(
+                    red > 170 && green > 150 && blue < 90,
+                    "robot {} at {px:?}: {red} {green} {blue}",
+                    r.robot_id
+                ),
+            }
+            checked += 1;
+        }
+        assert!(checked >= 3, "camera 0 sees several robots");
+        // Somewhere plain: the middle of the defence area in front of the negative goal.
+        let carpet = cam.project([-preset.field.half_length_mm() + 250.0, 250.0, 0.0]).unwrap();
+        let [red, green, blue] = pixel(&frame, carpet);
+        assert!(green > red + 40 && green > blue + 40, "carpet is green: {red} {green} {blue}");
+    }
+
+    #[test]
+    fn darker_scenarios_are_darker() {
+        let preset = Preset::load("small-2005").unwrap();
+        let s = Simulation::new(SimConfig::new(preset.clone(), 1));
+        let mean = |scenario| {
+            let frame = Renderer::new(&preset, s.cameras(), scenario, 1).render(0, 0, TimeNs::from_secs(4), &s.truth());
+            frame.data.iter().map(|&b| f64::from(b)).sum::<f64>() / frame.data.len() as f64
+        };
+        let uniform = mean(LightScenario::Uniform);
+        assert!(mean(LightScenario::Dim) < uniform * 0.6);
+        assert!(mean(LightScenario::LightsOff) < uniform * 0.95, "at 4 s the light is off");
+        assert!(mean(LightScenario::Shadows) < uniform);
+    }
+
+    #[test]
+    fn a_rendered_match_records_frames_of_both_cameras() {
+        let mut config = SimConfig::new(Preset::load("small-2005").unwrap(), 1);
+        config.frames = Some(LightScenario::Gradient);
+        config.vision = None;
+        let mut s = Simulation::new(config);
+        let mut out = Vec::new();
+        s.run_until(TimeNs::from_millis(500), &mut out);
+        let frames: Vec<&pipeline::CameraFrame> = out
+            .iter()
+            .filter_map(|e| match &e.message {
+                Message::CameraFrame(f) => Some(f),
+                _ => None,
+            })
+            .collect();
+        assert!(frames.iter().filter(|f| f.camera_id == 0).count() >= 29);
+        assert!(frames.iter().filter(|f| f.camera_id == 1).count() >= 29);
+        assert!(out.windows(2).all(|w| w[0].receive_ns <= w[1].receive_ns), "delivered in receive order");
+    }
+
+    #[test]
+    fn scenario_names_parse_and_bad_ones_list_the_good() {
+        for s in LightScenario::ALL {
+            assert_eq!(s.name().parse::<LightScenario>().unwrap(), s);
+        }
+        let err = "disco".parse::<LightScenario>().unwrap_err();
+        assert!(err.contains("lights-off") && err.contains("warm"), "{err}");
+    }
+}

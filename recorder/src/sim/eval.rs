@@ -83,6 +83,12 @@ pub struct SimBench {
     pub match_messages: usize,
     /// Final score, blue : yellow.
     pub score: (u32, u32),
+    /// Rendering one frame of the preset's first camera, median milliseconds.
+    pub render_ms_median: f64,
+    /// Its 99th percentile, milliseconds.
+    pub render_ms_p99: f64,
+    /// Frame size rendered.
+    pub render_size_px: (u32, u32),
 }
 
 /// Measures physics speed over `physics_s` simulated seconds and one full
@@ -101,10 +107,31 @@ pub fn bench(preset: &Preset, physics_s: f64, seed: u64) -> Result<SimBench, Rec
     let mut out = Vec::new();
     let start = Instant::now();
     s.run_until(TimeNs::from_secs(100_000), &mut out);
+    let match_wall_s = start.elapsed().as_secs_f64();
+
+    // Rendering: the moving-shadow scenario (the dearest light), frames of a match in play.
+    let mut play = Simulation::new(SimConfig::new(preset.clone(), seed));
+    let renderer = super::Renderer::new(preset, play.cameras(), super::LightScenario::Shadows, seed);
+    let mut times_ms = Vec::new();
+    let mut sink = Vec::new();
+    for k in 0..300u32 {
+        play.run_until(TimeNs::from_millis(5000 + i64::from(k) * 17), &mut sink);
+        sink.clear();
+        let truth = play.truth();
+        let t0 = Instant::now();
+        let frame = renderer.render(0, k, play.now(), &truth);
+        times_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(frame);
+    }
+    times_ms.sort_by(f64::total_cmp);
+    let cam = &play.cameras()[0];
     Ok(SimBench {
+        render_ms_median: times_ms[times_ms.len() / 2],
+        render_ms_p99: times_ms[times_ms.len() * 99 / 100],
+        render_size_px: (cam.width_px, cam.height_px),
         robots,
         physics_x_real_time,
-        match_wall_s: start.elapsed().as_secs_f64(),
+        match_wall_s,
         match_sim_s: s.now().as_secs_f64(),
         match_messages: out.len(),
         score: (s.referee.score_blue, s.referee.score_yellow),

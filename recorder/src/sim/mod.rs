@@ -16,6 +16,7 @@ mod opponent;
 mod physics;
 mod preset;
 mod referee;
+mod render;
 
 pub use detections::VisionNoise;
 pub use firmware::{DriveCommand, Firmware, LINK_TIMEOUT_S};
@@ -24,6 +25,7 @@ pub use opponent::OpponentStyle;
 pub use physics::{BallBody, MotorCommand, Physics, PhysicsEvent, RobotBody};
 pub use preset::{BUILTIN_PRESETS, BallSpec, CameraMount, Preset, RobotSpec};
 pub use referee::{AutoReferee, PlayState, defended_side};
+pub use render::{LightScenario, Renderer, write_png};
 
 use crate::LogEntry;
 use pipeline::{BallTruth, CameraModel, Message, RobotTruth, SeededRng, SimTruth, Team, TimeNs};
@@ -31,6 +33,8 @@ use std::collections::VecDeque;
 
 /// Physics step.
 pub const PHYSICS_STEP: TimeNs = TimeNs::from_millis(1);
+/// Capture to delivery of a rendered frame.
+pub const FRAME_TRANSFER: TimeNs = TimeNs::from_millis(2);
 /// The seed's command interval (30 packets a second).
 pub const COMMAND_INTERVAL: TimeNs = TimeNs(33_333_333);
 
@@ -66,6 +70,8 @@ pub struct SimConfig {
     pub vision: Option<VisionNoise>,
     /// Ground truth at every camera frame as well as every command tick.
     pub truth_per_frame: bool,
+    /// Render camera frames under this light (`None`: no frames).
+    pub frames: Option<LightScenario>,
 }
 
 impl SimConfig {
@@ -82,6 +88,7 @@ impl SimConfig {
             fps: 60,
             vision: Some(VisionNoise::realistic()),
             truth_per_frame: false,
+            frames: None,
         }
     }
 }
@@ -100,6 +107,7 @@ pub struct Simulation {
     next_frame: Vec<TimeNs>,
     frame_seq: Vec<u32>,
     rng: SeededRng,
+    renderer: Option<Renderer>,
     delayed: VecDeque<LogEntry>,
     external: Vec<(Team, u8, DriveCommand)>,
     events: Vec<PhysicsEvent>,
@@ -123,13 +131,22 @@ impl Simulation {
             .cameras
             .iter()
             .map(|c| {
-                CameraModel::looking_down(c.camera_id, c.position_mm, c.width_px, c.height_px, c.focal_px, c.kappa1)
+                CameraModel::looking_down(
+                    c.camera_id,
+                    c.position_mm,
+                    c.yaw_deg.to_radians(),
+                    (c.width_px, c.height_px),
+                    c.focal_px,
+                    c.kappa1,
+                )
             })
             .collect();
         let period = 1_000_000_000 / i64::from(config.fps.max(1));
         // Cameras are not synchronised: each starts a fraction of a frame later.
         let next_frame = (0..cameras.len()).map(|i| TimeNs(i as i64 * period / cameras.len().max(1) as i64)).collect();
+        let renderer = config.frames.map(|scenario| Renderer::new(p, &cameras, scenario, config.seed));
         Simulation {
+            renderer,
             referee: AutoReferee::new(p.half_duration_s, Team::Blue),
             motors: vec![MotorCommand::default(); physics.robots.len()],
             physics,
@@ -284,8 +301,16 @@ impl Simulation {
         }
         let seq = self.frame_seq[cam];
         self.frame_seq[cam] = seq.wrapping_add(1);
-        let Some(noise) = self.config.vision.clone() else { return };
         let truth = self.truth();
+        if let Some(renderer) = &self.renderer {
+            let frame = renderer.render(cam, seq, capture, &truth);
+            // USB transfer of a frame takes a couple of milliseconds.
+            let receive = capture + FRAME_TRANSFER;
+            let entry = LogEntry { receive_ns: receive, capture_ns: capture, message: Message::CameraFrame(frame) };
+            let at = self.delayed.partition_point(|e| e.receive_ns <= entry.receive_ns);
+            self.delayed.insert(at, entry);
+        }
+        let Some(noise) = self.config.vision.clone() else { return };
         let detections = noise.observe(&self.cameras[cam], seq, capture, &truth, &mut self.rng);
         let receive = capture + noise.delay;
         self.delayed.push_back(LogEntry {

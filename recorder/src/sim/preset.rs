@@ -59,6 +59,9 @@ pub struct CameraMount {
     pub camera_id: u8,
     /// Optical centre in the field frame, millimetres (z up from the carpet).
     pub position_mm: [f64; 3],
+    /// Turn of the image about the vertical, degrees (0: image x along field x).
+    #[serde(default)]
+    pub yaw_deg: f64,
     /// Image width.
     pub width_px: u32,
     /// Image height.
