@@ -92,6 +92,12 @@ enum SimCommand {
         /// Lighting of rendered frames.
         #[arg(long, default_value = "uniform")]
         scenario: recorder::sim::LightScenario,
+        /// Share of camera frames dropped before delivery (0 to 1).
+        #[arg(long, default_value_t = 0.0)]
+        frame_drop: f64,
+        /// Pace the match to the wall clock instead of running it as fast as possible.
+        #[arg(long)]
+        realtime: bool,
         /// The log to write.
         #[arg(long, short)]
         out: PathBuf,
@@ -483,16 +489,22 @@ fn run(cli: Cli) -> Result<ExitCode> {
             truth_per_frame,
             vision,
             scenario,
+            frame_drop,
+            realtime,
             out,
             json,
         }) => {
             use recorder::sim::{Preset, SimConfig, Simulation, TeamControl};
+            if !(0.0..=1.0).contains(&frame_drop) {
+                bail!("--frame-drop {frame_drop}: give a share from 0 to 1");
+            }
             let preset = Preset::load(&preset)?;
             let mut config = SimConfig::new(preset.clone(), seed);
             config.blue = TeamControl::Builtin(blue);
             config.yellow = TeamControl::Builtin(yellow);
             config.stability = !no_stability;
             config.truth_per_frame = truth_per_frame;
+            config.frame_drop = frame_drop;
             if vision == VisionMode::Rendered {
                 config.vision = None;
                 config.frames = Some(scenario);
@@ -507,9 +519,18 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let bar = progress(total_s as u64, "simulating");
             let until = duration.unwrap_or(TimeNs::from_secs(1_000_000));
             let mut batch = Vec::new();
+            let wall_start = std::time::Instant::now();
+            // Lockstep runs a second of match per batch; real time paces every 10 ms.
+            let batch_len = if realtime { TimeNs::from_millis(10) } else { TimeNs::from_secs(1) };
             while sim.now() < until && !sim.finished() {
-                let next = (sim.now() + TimeNs::from_secs(1)).min(until);
+                let next = (sim.now() + batch_len).min(until);
                 sim.run_until(next, &mut batch);
+                if realtime {
+                    let due = std::time::Duration::from_nanos(sim.now().as_mcap_ns());
+                    if let Some(wait) = due.checked_sub(wall_start.elapsed()) {
+                        std::thread::sleep(wait);
+                    }
+                }
                 for entry in batch.drain(..) {
                     writer.write(entry)?;
                 }

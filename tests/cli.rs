@@ -216,3 +216,13 @@ fn sim_render_writes_a_png_and_refuses_a_missing_camera() {
     let err = fails(&["sim", "match", "--preset", "div-c", "--out", png.to_str().unwrap()]);
     assert!(err.contains("small-2005, div-b"), "{err}");
 }
+
+#[test]
+fn sim_match_in_real_time_takes_the_wall_clock_it_plays() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("rt.mcap");
+    let start = Instant::now();
+    ok(&["sim", "match", "--realtime", "--duration", "1500ms", "--out", log.to_str().unwrap()]);
+    let took = start.elapsed().as_secs_f64();
+    assert!(took >= 1.5, "a 1.5 s match paced to the wall clock took {took:.3} s");
+}

@@ -227,6 +227,38 @@ mod rendering {
     }
 
     #[test]
+    fn dropped_frames_leave_gaps_in_the_frame_numbers() {
+        let mut config = SimConfig::new(Preset::load("small-2005").unwrap(), 1);
+        config.frame_drop = 0.2;
+        let mut s = Simulation::new(config);
+        let mut out = Vec::new();
+        s.run_until(TimeNs::from_secs(5), &mut out);
+        let seqs: Vec<u32> = out
+            .iter()
+            .filter_map(|e| match &e.message {
+                Message::Detections(d) if d.camera_id == 0 => Some(d.frame_seq),
+                _ => None,
+            })
+            .collect();
+        let gaps = seqs.windows(2).filter(|w| w[1] > w[0] + 1).count();
+        assert!(seqs.len() > 200 && seqs.len() < 270, "{} of 300 frames delivered", seqs.len());
+        assert!(gaps > 20, "{gaps} gaps");
+    }
+
+    #[test]
+    fn a_preset_may_bring_its_own_pattern_table() {
+        let text = include_str!("../presets/small-2005.toml").to_owned()
+            + "\n[pattern]\nteam_dot_radius_mm = 25.0\nmarker_radius_mm = 20.0\npink = [[true, true, true, true]]\n\n[[pattern.markers]]\nangle_rad = 1.0\ndistance_mm = 65.0\n";
+        let err = Preset::from_toml(&text, "mine.toml").unwrap_err().to_string();
+        assert!(err.contains("mine.toml"), "a pattern with one marker is refused: {err}");
+        let mut preset = Preset::load("small-2005").unwrap();
+        preset.pattern.pink.truncate(3);
+        let text = toml::to_string(&preset).unwrap();
+        let err = Preset::from_toml(&text, "short.toml").unwrap_err().to_string();
+        assert!(err.contains("fewer than robots_per_team = 5"), "{err}");
+    }
+
+    #[test]
     fn scenario_names_parse_and_bad_ones_list_the_good() {
         for s in LightScenario::ALL {
             assert_eq!(s.name().parse::<LightScenario>().unwrap(), s);

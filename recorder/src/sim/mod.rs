@@ -72,6 +72,8 @@ pub struct SimConfig {
     pub truth_per_frame: bool,
     /// Render camera frames under this light (`None`: no frames).
     pub frames: Option<LightScenario>,
+    /// Share of camera frames lost before delivery (a busy USB bus).
+    pub frame_drop: f64,
 }
 
 impl SimConfig {
@@ -89,6 +91,7 @@ impl SimConfig {
             vision: Some(VisionNoise::realistic()),
             truth_per_frame: false,
             frames: None,
+            frame_drop: 0.0,
         }
     }
 }
@@ -301,6 +304,10 @@ impl Simulation {
         }
         let seq = self.frame_seq[cam];
         self.frame_seq[cam] = seq.wrapping_add(1);
+        // A dropped frame leaves a gap in the camera's frame numbers, as a real one does.
+        if self.config.frame_drop > 0.0 && self.rng.chance(self.config.frame_drop) {
+            return;
+        }
         let truth = self.truth();
         if let Some(renderer) = &self.renderer {
             let frame = renderer.render(cam, seq, capture, &truth);

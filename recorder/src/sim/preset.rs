@@ -3,7 +3,7 @@
 //! can be loaded, and a mistake is reported with file, line and key.
 
 use crate::RecorderError;
-use pipeline::FieldGeometry;
+use pipeline::{FieldGeometry, PatternLayout};
 use serde::{Deserialize, Serialize};
 
 /// The robots' build and limits.
@@ -90,6 +90,9 @@ pub struct Preset {
     pub ball: BallSpec,
     /// The cameras.
     pub cameras: Vec<CameraMount>,
+    /// Robot top patterns (the SSL-style layout unless the file gives one).
+    #[serde(default = "PatternLayout::standard")]
+    pub pattern: PatternLayout,
 }
 
 /// The built-in presets, by name.
@@ -157,6 +160,13 @@ impl Preset {
             return bad(format!(
                 "field.goal_depth_mm = {} must be less than field.boundary_mm = {}",
                 f.goal_depth_mm, f.boundary_mm
+            ));
+        }
+        if self.pattern.pink.len() < usize::from(self.robots_per_team) {
+            return bad(format!(
+                "pattern.pink lists {} ids, fewer than robots_per_team = {}",
+                self.pattern.pink.len(),
+                self.robots_per_team
             ));
         }
         let mut ids: Vec<u8> = self.cameras.iter().map(|c| c.camera_id).collect();

@@ -114,7 +114,7 @@ impl Renderer {
         Renderer {
             cameras,
             scenario,
-            pattern: PatternLayout::standard(),
+            pattern: preset.pattern.clone(),
             robot_radius_mm: preset.robot.radius_mm,
             robot_front_mm: preset.robot.front_mm,
             robot_height_mm: preset.robot.height_mm,
