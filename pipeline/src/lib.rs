@@ -29,6 +29,7 @@ mod msg;
 mod pattern;
 mod rng;
 mod time;
+pub mod vision;
 
 pub use camera::CameraModel;
 pub use error::PipelineError;
