@@ -267,3 +267,46 @@ mod rendering {
         assert!(err.contains("lights-off") && err.contains("warm"), "{err}");
     }
 }
+
+/// Vision's blob finders on a rendered frame in even light: both find every
+/// visible robot's team dot where the lens puts it, in the team's colour.
+mod blobs_on_rendered_frames {
+    use super::*;
+    use pipeline::vision::{
+        ColourCalibration, GrowLimits, HsvLut, NearestRegionTable, RgbLut, adaptive_blobs, lut_blobs,
+    };
+    use recorder::sim::{LightScenario, Renderer};
+
+    #[test]
+    fn both_finders_see_every_team_dot() {
+        let preset = Preset::load("small-2005").unwrap();
+        let mut s = Simulation::new(SimConfig::new(preset.clone(), 2));
+        let mut sink = Vec::new();
+        s.run_until(TimeNs::from_secs(6), &mut sink);
+        let truth = s.truth();
+        let frame = Renderer::new(&preset, s.cameras(), LightScenario::Uniform, 2).render(0, 0, s.now(), &truth);
+        let cal = ColourCalibration::ssl_default();
+        let table = cal.table().unwrap();
+        let lut = RgbLut::build(&table);
+        let nearest = NearestRegionTable::build(&table);
+        let hsv = HsvLut::build(&lut);
+        let w = frame.width_px as usize;
+        let plain = lut_blobs(&frame.data, w, &lut, 4);
+        let grown = adaptive_blobs(&frame.data, w, &hsv, &table, &nearest, &GrowLimits::default());
+        let cam = &s.cameras()[0];
+        let mut seen = 0;
+        for r in truth.robots.iter().filter(|r| r.visible_to_cameras.contains(&0)) {
+            let (u, v) = cam.project([r.x_mm, r.y_mm, preset.robot.height_mm]).unwrap();
+            let team = table.label_id(if r.team == Team::Blue { "blue" } else { "yellow" }).unwrap();
+            for (name, blobs) in [("lookup table", &plain), ("adaptive", &grown)] {
+                let hit = blobs.iter().any(|b| {
+                    let (bx, by) = b.centroid_px();
+                    b.label == team && (bx - u).hypot(by - v) < 2.0 && b.area_px > 20
+                });
+                assert!(hit, "{name}: no {:?} dot for robot {} near ({u:.1}, {v:.1})", r.team, r.robot_id);
+            }
+            seen += 1;
+        }
+        assert!(seen >= 3);
+    }
+}

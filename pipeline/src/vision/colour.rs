@@ -450,6 +450,23 @@ mod tests {
         );
     }
 
+    #[test]
+    fn calibration_files_name_what_is_wrong() {
+        let mut cal = ColourCalibration {
+            version: 1,
+            labels: labels(),
+            regions: vec![HsvRegion { label: "pink".into(), sat: [5, 15], hue: [52, 58], value: [20, 63] }],
+            cells: vec![(HsvCell { hue: 53, sat: 6, value: 30 }, String::new())],
+        };
+        let t = cal.table().unwrap();
+        assert_eq!(t.get(HsvCell { hue: 53, sat: 6, value: 30 }), NO_LABEL, "the eraser wins");
+        assert_eq!(t.get(HsvCell { hue: 53, sat: 7, value: 30 }), t.label_id("pink").unwrap());
+        cal.regions[0].label = "mauve".into();
+        assert!(cal.table().unwrap_err().starts_with("regions[0]: region names label \"mauve\""));
+        cal.version = 2;
+        assert!(cal.table().unwrap_err().contains("version 2"));
+    }
+
     fn brute_nearest(t: &HsvTable, cell: HsvCell) -> f64 {
         t.defined_cells()
             .iter()
@@ -488,5 +505,87 @@ mod tests {
             }
             prop_assert!((brute_nearest(&only, cell) - best).abs() < 1e-12);
         }
+    }
+}
+
+/// The readable calibration file: the labels and the regions drawn for them.
+/// `wingers calibrate` writes it; vision builds its tables from it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ColourCalibration {
+    /// File format version (1).
+    pub version: u32,
+    /// The labels, in id order.
+    pub labels: Vec<ColourLabel>,
+    /// Regions, painted in order (a later region overwrites an earlier one).
+    pub regions: Vec<HsvRegion>,
+    /// Single cells painted or erased by hand after the regions: (cell, label name or "" to erase).
+    #[serde(default)]
+    pub cells: Vec<(HsvCell, String)>,
+}
+
+impl ColourCalibration {
+    /// The calibration file version this build writes and reads.
+    pub const VERSION: u32 = 1;
+
+    /// A first calibration for the SSL colours under even light: the ball's
+    /// orange, the team blue and yellow, the marker pink and green, drawn as
+    /// generous boxes. A person refines it with `wingers calibrate`.
+    pub fn ssl_default() -> ColourCalibration {
+        let label = |name: &str, rgb: [u8; 3]| ColourLabel { name: name.into(), display_rgb: rgb };
+        let region =
+            |name: &str, sat: [u8; 2], hue: [u8; 2], value: [u8; 2]| HsvRegion { label: name.into(), sat, hue, value };
+        ColourCalibration {
+            version: Self::VERSION,
+            labels: vec![
+                label("orange", [255, 128, 0]),
+                label("blue", [0, 80, 255]),
+                label("yellow", [255, 230, 0]),
+                label("pink", [255, 60, 170]),
+                label("green", [60, 230, 60]),
+            ],
+            regions: vec![
+                region("orange", [9, 15], [1, 6], [38, 63]),
+                region("yellow", [9, 15], [8, 11], [38, 63]),
+                region("green", [9, 15], [19, 25], [40, 63]),
+                region("blue", [9, 15], [37, 43], [30, 63]),
+                region("pink", [8, 15], [55, 60], [38, 63]),
+            ],
+            cells: Vec::new(),
+        }
+    }
+
+    /// The HSV table it describes.
+    pub fn table(&self) -> Result<HsvTable, String> {
+        if self.version != Self::VERSION {
+            return Err(format!(
+                "calibration version {} is not {} (the one this wingers reads)",
+                self.version,
+                Self::VERSION
+            ));
+        }
+        if self.labels.len() > 255 {
+            return Err(format!("{} labels, at most 255 fit", self.labels.len()));
+        }
+        let mut t = HsvTable::new(self.labels.clone());
+        for (i, region) in self.regions.iter().enumerate() {
+            t.paint(region).map_err(|e| format!("regions[{i}]: {e}"))?;
+        }
+        for (i, (cell, name)) in self.cells.iter().enumerate() {
+            if usize::from(cell.hue) >= HUE_BINS
+                || usize::from(cell.sat) >= SAT_SLICES
+                || usize::from(cell.value) >= VALUE_BINS
+            {
+                return Err(format!("cells[{i}]: {cell:?} is outside the table"));
+            }
+            let id = if name.is_empty() {
+                NO_LABEL
+            } else {
+                t.label_id(name)
+                    .ok_or_else(|| format!("cells[{i}] names label {name:?}, which is not in the label list"))?
+            };
+            t.set(*cell, id);
+        }
+        Ok(t)
     }
 }

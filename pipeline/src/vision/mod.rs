@@ -3,10 +3,14 @@
 //! So far: the colour calibration of the seed — an HSV table of labels that
 //! a person draws per saturation slice, the RGB lookup table built from it
 //! once, and the fully mapped nearest-region table that gives every HSV
-//! cell a label.
+//! cell a label — and blobs, found both the plain lookup-table way and the
+//! seed's optimistically expanding way.
 
+mod blobs;
 mod colour;
 
+pub use blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs};
 pub use colour::{
-    ColourLabel, HsvCell, HsvRegion, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut, rgb_to_hsv,
+    ColourCalibration, ColourLabel, HsvCell, HsvRegion, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut,
+    rgb_to_hsv,
 };

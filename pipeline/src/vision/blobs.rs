@@ -1,0 +1,376 @@
+//! Blobs: connected regions of one colour, found two ways on the same frame.
+//!
+//! - [`lut_blobs`]: the plain CMVision way — every pixel labelled through the
+//!   RGB lookup table, runs of equal labels joined across rows. Fast, and
+//!   blind to a colour that the light has pushed out of its drawn region.
+//! - [`adaptive_blobs`]: the seed's optimistically expanding blobs — seeds
+//!   from the lookup table, then a flood fill in which a neighbouring pixel
+//!   joins if it is saturated enough and either has the blob's first label in
+//!   the table or lies within set limits of the blob's running average hue
+//!   and value. The averages follow the blob as it grows, so a blob crossing
+//!   a shadow keeps growing into its darker part; its final label comes from
+//!   its average colour through the calibration table, or the nearest-region
+//!   table where nobody drew.
+
+use super::colour::{HsvCell, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut, rgb_to_hsv};
+
+/// What is known of a blob while and after it grows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlobStats {
+    /// Its label.
+    pub label: LabelId,
+    /// Pixel count.
+    pub area_px: u32,
+    /// Sum of pixel x (for the centroid).
+    pub sum_x: f64,
+    /// Sum of pixel y.
+    pub sum_y: f64,
+    /// Inclusive bounding box: left, top, right, bottom.
+    pub bbox_px: [u32; 4],
+}
+
+impl BlobStats {
+    fn new(label: LabelId, x: u32, y: u32) -> BlobStats {
+        BlobStats { label, area_px: 0, sum_x: 0.0, sum_y: 0.0, bbox_px: [x, y, x, y] }
+    }
+
+    fn add(&mut self, x: u32, y: u32) {
+        self.area_px += 1;
+        // Pixel centres, so a one-pixel blob at (0, 0) has its centroid at (0.5, 0.5).
+        self.sum_x += f64::from(x) + 0.5;
+        self.sum_y += f64::from(y) + 0.5;
+        self.bbox_px = [self.bbox_px[0].min(x), self.bbox_px[1].min(y), self.bbox_px[2].max(x), self.bbox_px[3].max(y)];
+    }
+
+    /// Sub-pixel centroid.
+    pub fn centroid_px(&self) -> (f64, f64) {
+        let n = f64::from(self.area_px.max(1));
+        (self.sum_x / n, self.sum_y / n)
+    }
+
+    /// Area over bounding-box area, in (0, 1].
+    pub fn fill(&self) -> f64 {
+        let w = f64::from(self.bbox_px[2] - self.bbox_px[0] + 1);
+        let h = f64::from(self.bbox_px[3] - self.bbox_px[1] + 1);
+        f64::from(self.area_px) / (w * h)
+    }
+}
+
+fn sort_blobs(blobs: &mut [BlobStats]) {
+    // By label, then area (largest first), then position, so the order never depends on scan details.
+    blobs.sort_by(|a, b| {
+        a.label
+            .cmp(&b.label)
+            .then(b.area_px.cmp(&a.area_px))
+            .then(a.bbox_px[1].cmp(&b.bbox_px[1]))
+            .then(a.bbox_px[0].cmp(&b.bbox_px[0]))
+    });
+}
+
+/// CMVision-style blobs of an RGB frame (`width_px` × rows, 3 bytes a pixel):
+/// lookup-table labels, runs, 4-connected components. Blobs under `min_area_px` are dropped.
+pub fn lut_blobs(rgb: &[u8], width_px: usize, lut: &RgbLut, min_area_px: u32) -> Vec<BlobStats> {
+    if width_px == 0 {
+        return Vec::new();
+    }
+    let height = rgb.len() / (3 * width_px);
+    // Runs: (label, row, x0, x1 exclusive), and the union-find parent of each.
+    let mut runs: Vec<(LabelId, u32, u32, u32)> = Vec::new();
+    let mut row_start: Vec<usize> = Vec::with_capacity(height + 1);
+    for y in 0..height {
+        row_start.push(runs.len());
+        let row = &rgb[y * width_px * 3..(y + 1) * width_px * 3];
+        let mut x = 0;
+        while x < width_px {
+            let l = lut.get(row[x * 3], row[x * 3 + 1], row[x * 3 + 2]);
+            let start = x;
+            x += 1;
+            while x < width_px && lut.get(row[x * 3], row[x * 3 + 1], row[x * 3 + 2]) == l {
+                x += 1;
+            }
+            if l != NO_LABEL {
+                runs.push((l, y as u32, start as u32, x as u32));
+            }
+        }
+    }
+    row_start.push(runs.len());
+    let mut parent: Vec<usize> = (0..runs.len()).collect();
+    fn find(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for y in 1..height {
+        let (prev, cur) = (row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1]);
+        let mut p = prev.start;
+        for c in cur {
+            let (l, _, x0, x1) = runs[c];
+            while p < prev.end && runs[p].3 <= x0 {
+                p += 1;
+            }
+            let mut q = p;
+            while q < prev.end && runs[q].2 < x1 {
+                if runs[q].0 == l {
+                    let (a, b) = (find(&mut parent, q), find(&mut parent, c));
+                    if a != b {
+                        parent[a.max(b)] = a.min(b);
+                    }
+                }
+                q += 1;
+            }
+        }
+    }
+    let mut stats: Vec<Option<BlobStats>> = vec![None; runs.len()];
+    for (i, &(l, y, x0, x1)) in runs.iter().enumerate() {
+        let root = find(&mut parent, i);
+        let s = stats[root].get_or_insert_with(|| BlobStats::new(l, x0, y));
+        for x in x0..x1 {
+            s.add(x, y);
+        }
+    }
+    let mut blobs: Vec<BlobStats> = stats.into_iter().flatten().filter(|b| b.area_px >= min_area_px).collect();
+    sort_blobs(&mut blobs);
+    blobs
+}
+
+/// Limits of the optimistic expansion.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+pub struct GrowLimits {
+    /// Least saturation (0–1) a pixel needs to join any blob.
+    pub min_saturation: f64,
+    /// Largest hue difference from the blob's running average, degrees.
+    pub max_hue_diff_deg: f64,
+    /// Largest value difference from the blob's running average (0–1).
+    pub max_value_diff: f64,
+    /// Blobs smaller than this are dropped.
+    pub min_area_px: u32,
+}
+
+impl Default for GrowLimits {
+    fn default() -> Self {
+        GrowLimits { min_saturation: 0.35, max_hue_diff_deg: 14.0, max_value_diff: 0.22, min_area_px: 4 }
+    }
+}
+
+/// Per-pixel colour facts, looked up at 6 bits per channel.
+pub struct HsvLut {
+    /// (label, hue byte 0–255 for 0–360°, saturation byte, value byte) per 6-bit RGB cell.
+    table: Vec<[u8; 4]>,
+    /// cos and sin of each hue byte, for circular means.
+    hue_vec: [[f32; 2]; 256],
+}
+
+impl HsvLut {
+    /// Builds the table from the calibration's RGB table.
+    pub fn build(lut: &RgbLut) -> HsvLut {
+        let mut table = vec![[0u8; 4]; 1 << 18];
+        for r in 0..64usize {
+            for g in 0..64usize {
+                for b in 0..64usize {
+                    let c = |q: usize| ((q << 2) + 2) as u8;
+                    let (h, s, v) = rgb_to_hsv(c(r), c(g), c(b));
+                    table[(r << 12) | (g << 6) | b] = [
+                        lut.get(c(r), c(g), c(b)),
+                        (h / 360.0 * 256.0).min(255.0) as u8,
+                        (s * 255.0) as u8,
+                        (v * 255.0) as u8,
+                    ];
+                }
+            }
+        }
+        let hue_vec = std::array::from_fn(|k| {
+            let a = k as f64 / 256.0 * std::f64::consts::TAU;
+            [libm::cos(a) as f32, libm::sin(a) as f32]
+        });
+        HsvLut { table, hue_vec }
+    }
+
+    #[inline]
+    fn get(&self, px: &[u8]) -> [u8; 4] {
+        self.table[(usize::from(px[0] >> 2) << 12) | (usize::from(px[1] >> 2) << 6) | usize::from(px[2] >> 2)]
+    }
+}
+
+/// The seed's optimistically expanding blobs of an RGB frame (see the module text).
+pub fn adaptive_blobs(
+    rgb: &[u8],
+    width_px: usize,
+    hsv_lut: &HsvLut,
+    table: &HsvTable,
+    nearest: &NearestRegionTable,
+    limits: &GrowLimits,
+) -> Vec<BlobStats> {
+    if width_px == 0 {
+        return Vec::new();
+    }
+    let height = rgb.len() / (3 * width_px);
+    let n = width_px * height;
+    let mut taken = vec![false; n];
+    let mut stack: Vec<u32> = Vec::new();
+    let mut blobs = Vec::new();
+    let min_sat = (limits.min_saturation * 255.0) as u8;
+    let max_dh = (limits.max_hue_diff_deg / 360.0 * 256.0) as i32;
+    let max_dv = (limits.max_value_diff * 255.0) as i32;
+    for seed in 0..n {
+        if taken[seed] {
+            continue;
+        }
+        let first = hsv_lut.get(&rgb[seed * 3..seed * 3 + 3]);
+        if first[0] == NO_LABEL || first[2] < min_sat {
+            continue;
+        }
+        let first_label = first[0];
+        let (x0, y0) = ((seed % width_px) as u32, (seed / width_px) as u32);
+        let mut blob = BlobStats::new(first_label, x0, y0);
+        // Running sums: hue as a vector, value as a number.
+        let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        taken[seed] = true;
+        stack.clear();
+        stack.push(seed as u32);
+        while let Some(i) = stack.pop() {
+            let i = i as usize;
+            let px = hsv_lut.get(&rgb[i * 3..i * 3 + 3]);
+            let (x, y) = ((i % width_px) as u32, (i / width_px) as u32);
+            blob.add(x, y);
+            let [c, s] = hsv_lut.hue_vec[usize::from(px[1])];
+            hue_x += c;
+            hue_y += s;
+            value_sum += f32::from(px[3]);
+            sat_sum += f32::from(px[2]);
+            let count = blob.area_px as f32;
+            let avg_hue = (libm::atan2f(hue_y, hue_x) / std::f32::consts::TAU * 256.0).rem_euclid(256.0) as i32;
+            let avg_value = (value_sum / count) as i32;
+            let try_join = |j: usize, taken: &mut [bool], stack: &mut Vec<u32>| {
+                if taken[j] {
+                    return;
+                }
+                let q = hsv_lut.get(&rgb[j * 3..j * 3 + 3]);
+                if q[2] < min_sat {
+                    return;
+                }
+                let dh = (i32::from(q[1]) - avg_hue).rem_euclid(256);
+                let dh = dh.min(256 - dh);
+                let close = dh <= max_dh && (i32::from(q[3]) - avg_value).abs() <= max_dv;
+                if q[0] == first_label || close {
+                    taken[j] = true;
+                    stack.push(j as u32);
+                }
+            };
+            if x > 0 {
+                try_join(i - 1, &mut taken, &mut stack);
+            }
+            if (x as usize) + 1 < width_px {
+                try_join(i + 1, &mut taken, &mut stack);
+            }
+            if y > 0 {
+                try_join(i - width_px, &mut taken, &mut stack);
+            }
+            if (y as usize) + 1 < height {
+                try_join(i + width_px, &mut taken, &mut stack);
+            }
+        }
+        if blob.area_px < limits.min_area_px {
+            continue;
+        }
+        // The blob's label from its average colour; the nearest region where nobody drew.
+        let count = blob.area_px as f32;
+        let hue_deg = f64::from((libm::atan2f(hue_y, hue_x).to_degrees()).rem_euclid(360.0));
+        let value = f64::from(value_sum / count) / 255.0;
+        let saturation = f64::from(sat_sum / count) / 255.0;
+        let cell = HsvCell::of(hue_deg, saturation, value);
+        let drawn = table.get(cell);
+        blob.label = if drawn != NO_LABEL { drawn } else { nearest.get(cell) };
+        blobs.push(blob);
+    }
+    sort_blobs(&mut blobs);
+    blobs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::ColourCalibration;
+
+    struct Tables {
+        table: HsvTable,
+        lut: RgbLut,
+        nearest: NearestRegionTable,
+        hsv: HsvLut,
+    }
+
+    fn tables() -> Tables {
+        let table = ColourCalibration::ssl_default().table().unwrap();
+        let lut = RgbLut::build(&table);
+        let nearest = NearestRegionTable::build(&table);
+        let hsv = HsvLut::build(&lut);
+        Tables { table, lut, nearest, hsv }
+    }
+
+    /// A carpet-green image with rectangles painted in.
+    fn image(w: usize, h: usize, rects: &[([usize; 4], [u8; 3])]) -> Vec<u8> {
+        let mut px = vec![0u8; w * h * 3];
+        for p in px.chunks_exact_mut(3) {
+            p.copy_from_slice(&[38, 112, 48]);
+        }
+        for ([x0, y0, x1, y1], c) in rects {
+            for y in *y0..*y1 {
+                for x in *x0..*x1 {
+                    px[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(c);
+                }
+            }
+        }
+        px
+    }
+
+    #[test]
+    fn lut_blobs_join_across_rows_and_keep_apart_what_is_apart() {
+        let t = tables();
+        let orange = [255, 115, 15];
+        // An L shape (two touching rectangles) and a separate square.
+        let px = image(40, 30, &[([2, 2, 12, 5], orange), ([2, 5, 5, 15], orange), ([20, 20, 26, 26], orange)]);
+        let blobs = lut_blobs(&px, 40, &t.lut, 1);
+        assert_eq!(blobs.len(), 2, "{blobs:?}");
+        assert_eq!(blobs[0].area_px, 10 * 3 + 3 * 10);
+        assert_eq!(blobs[0].bbox_px, [2, 2, 11, 14]);
+        assert_eq!(blobs[1].area_px, 36);
+        let (cx, cy) = blobs[1].centroid_px();
+        assert!((cx - 23.0).abs() < 1e-9 && (cy - 23.0).abs() < 1e-9);
+        assert!((blobs[1].fill() - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn adaptive_blobs_grow_into_the_shadow_the_table_misses() {
+        let t = tables();
+        // A ball-orange patch under a soft shadow edge: the light falls from full
+        // to 45 % across its 30 columns, past the darkest value that was drawn.
+        let (w, h) = (40, 20);
+        let mut px = image(w, h, &[]);
+        for y in 5..15 {
+            for x in 5..35 {
+                let light = 1.0 - 0.55 * (x - 5) as f64 / 29.0;
+                let c = [255.0 * light, 115.0 * light, 15.0 * light].map(|v| v as u8);
+                px[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&c);
+            }
+        }
+        let orange = t.table.label_id("orange").unwrap();
+        let plain: u32 =
+            lut_blobs(&px, w, &t.lut, 1).iter().filter(|b| b.label == orange).map(|b| b.area_px).max().unwrap();
+        assert!(plain < 250, "the table sees the lit part only: {plain} of 300 pixels");
+        let limits = GrowLimits { max_value_diff: 0.35, ..GrowLimits::default() };
+        let grown = adaptive_blobs(&px, w, &t.hsv, &t.table, &t.nearest, &limits);
+        let ball: Vec<&BlobStats> = grown.iter().filter(|b| b.label == orange).collect();
+        assert_eq!(ball.len(), 1, "{grown:?}");
+        assert_eq!(ball[0].area_px, 300, "the running average carries the blob into the shadow");
+        assert_eq!(ball[0].bbox_px, [5, 5, 34, 14]);
+    }
+
+    #[test]
+    fn empty_and_odd_frames_give_no_blobs_not_panics() {
+        let t = tables();
+        assert!(lut_blobs(&[], 0, &t.lut, 1).is_empty());
+        assert!(lut_blobs(&[1, 2], 5, &t.lut, 1).is_empty());
+        assert!(adaptive_blobs(&[], 0, &t.hsv, &t.table, &t.nearest, &GrowLimits::default()).is_empty());
+    }
+}
