@@ -43,6 +43,14 @@ pub enum PipelineError {
         /// The message family.
         family: &'static str,
     },
+    /// A frame vision cannot read.
+    #[error("camera {camera_id}: {reason}")]
+    UnsupportedFrame {
+        /// The camera.
+        camera_id: u8,
+        /// Why.
+        reason: String,
+    },
     /// Structured JSON was asked of the frame family, which is stored as an image.
     #[error("camera frames are images, not JSON messages")]
     FrameIsNotJson,

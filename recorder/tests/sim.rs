@@ -310,3 +310,66 @@ mod blobs_on_rendered_frames {
         assert!(seen >= 3);
     }
 }
+
+/// Vision end to end on rendered frames in even light, against the truth.
+mod vision_on_rendered_frames {
+    use super::*;
+    use pipeline::PatternLayout;
+    use pipeline::vision::{BlobMode, ColourCalibration, Vision};
+    use recorder::sim::{LightScenario, Renderer};
+
+    #[test]
+    fn robots_are_found_with_id_position_and_heading() {
+        let preset = Preset::load("small-2005").unwrap();
+        let mut s = Simulation::new(SimConfig::new(preset.clone(), 5));
+        let renderer = Renderer::new(&preset, s.cameras(), LightScenario::Uniform, 5);
+        let mut vision =
+            Vision::new(&ColourCalibration::ssl_default(), s.cameras().to_vec(), PatternLayout::standard()).unwrap();
+        let mut sink = Vec::new();
+        let (mut found, mut expected, mut worst_mm, mut worst_deg) = (0, 0, 0.0f64, 0.0f64);
+        for mode in [BlobMode::Adaptive, BlobMode::LookupTable] {
+            vision.mode = mode;
+            for k in 0..6 {
+                s.run_until(TimeNs::from_secs(3 + 2 * k), &mut sink);
+                let truth = s.truth();
+                for cam in 0..2u8 {
+                    let frame = renderer.render(usize::from(cam), k as u32, s.now(), &truth);
+                    let det = vision.process(&frame).unwrap();
+                    for r in truth.robots.iter().filter(|r| r.visible_to_cameras.contains(&cam)) {
+                        expected += 1;
+                        let Some(d) = det.robots.iter().find(|d| d.team == r.team && d.robot_id == r.robot_id) else {
+                            continue;
+                        };
+                        found += 1;
+                        worst_mm = worst_mm.max((d.x_mm - r.x_mm).hypot(d.y_mm - r.y_mm));
+                        worst_deg =
+                            worst_deg.max(recorder::sim::wrap_angle(d.heading_rad - r.heading_rad).abs().to_degrees());
+                    }
+                    assert!(det.robots.len() <= truth.robots.len(), "no phantom robots");
+                }
+            }
+        }
+        assert!(found as f64 >= expected as f64 * 0.95, "found {found} of {expected}");
+        assert!(worst_mm < 8.0 && worst_deg < 6.0, "worst error {worst_mm:.2} mm, {worst_deg:.2}°");
+    }
+
+    #[test]
+    fn frames_vision_cannot_read_are_errors() {
+        let preset = Preset::load("small-2005").unwrap();
+        let s = Simulation::new(SimConfig::new(preset, 5));
+        let vision =
+            Vision::new(&ColourCalibration::ssl_default(), s.cameras().to_vec(), PatternLayout::standard()).unwrap();
+        let small = pipeline::CameraFrame::black(0, 0, TimeNs::ZERO, 32, 24);
+        assert!(vision.process(&small).unwrap_err().to_string().contains("calibrated at 640x480"));
+        let mut short = pipeline::CameraFrame::black(1, 0, TimeNs::ZERO, 640, 480);
+        short.data.truncate(100);
+        assert!(vision.process(&short).is_err());
+        assert!(
+            vision
+                .process(&pipeline::CameraFrame::black(9, 0, TimeNs::ZERO, 640, 480))
+                .unwrap_err()
+                .to_string()
+                .contains("camera 9")
+        );
+    }
+}

@@ -8,9 +8,13 @@
 
 mod blobs;
 mod colour;
+mod patterns;
+mod pipeline;
 
 pub use blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs};
 pub use colour::{
     ColourCalibration, ColourLabel, HsvCell, HsvRegion, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut,
     rgb_to_hsv,
 };
+pub use patterns::{MatchLimits, PatternLabels, match_patterns};
+pub use pipeline::{BlobMode, Vision};
