@@ -162,7 +162,7 @@ pub fn match_patterns(
             Some(BallDetection {
                 x_mm: p[0],
                 y_mm: p[1],
-                confidence: (1.0 - size_match / 2.0).clamp(0.05, 1.0) * b.fill().min(1.0).max(0.5),
+                confidence: (1.0 - size_match / 2.0).clamp(0.05, 1.0) * b.fill().clamp(0.5, 1.0),
                 area_px: b.area_px,
                 image_x_px: u,
                 image_y_px: v,
