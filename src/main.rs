@@ -589,8 +589,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if seeds == 0 || !(speed.is_finite() && speed > 0.0) || !(seconds.is_finite() && seconds > 0.0) {
                 bail!("--seeds, --speed and --seconds must be positive");
             }
-            let off = recorder::sim::eval::drift(&preset, false, seeds, speed, seconds);
-            let on = recorder::sim::eval::drift(&preset, true, seeds, speed, seconds);
+            let off = recorder::sim::eval::drift(&preset, false, seeds, speed, seconds)?;
+            let on = recorder::sim::eval::drift(&preset, true, seeds, speed, seconds)?;
             if json {
                 println!(
                     "{}",

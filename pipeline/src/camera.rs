@@ -4,7 +4,12 @@
 //!
 //! Frames: `camera_from_field` takes field coordinates to the camera frame
 //! (x right in the image, y down, z along the optical axis). Distortion acts
-//! on normalised image coordinates: `distorted = undistorted · (1 + κ₁ r²)`.
+//! on normalised image coordinates and runs forward, from the ideal point to
+//! the one the sensor sees: `distorted = undistorted · (1 + κ₁ r_u²)`. Tsai
+//! writes the inverse (`undistorted = distorted · (1 + κ₁ r_d²)`), so a κ₁
+//! from a Tsai calibration converts before it is used here; to first order it
+//! only changes sign. With κ₁ < 0 (barrel) the forward map turns back at
+//! r_u² = 1/(3|κ₁|); points beyond that do not project.
 
 use serde::{Deserialize, Serialize};
 
@@ -76,7 +81,12 @@ impl CameraModel {
             return None;
         }
         let (xn, yn) = (c[0] / c[2], c[1] / c[2]);
-        let k = 1.0 + self.kappa1 * (xn * xn + yn * yn);
+        let r2 = xn * xn + yn * yn;
+        if self.kappa1 < 0.0 && r2 * 3.0 * -self.kappa1 >= 1.0 {
+            // Past the turning point the lens would fold the point back into the image.
+            return None;
+        }
+        let k = 1.0 + self.kappa1 * r2;
         Some((self.principal_x_px + self.focal_px * xn * k, self.principal_y_px + self.focal_px * yn * k))
     }
 

@@ -140,8 +140,10 @@ fn a_robot_takes_the_ball_on_its_dribbler_and_kicks_it() {
 #[test]
 fn stability_control_reduces_drift() {
     let preset = Preset::load("div-b").unwrap();
-    let off = recorder::sim::eval::drift(&preset, false, 3, 1500.0, 2.0);
-    let on = recorder::sim::eval::drift(&preset, true, 3, 1500.0, 2.0);
+    let off = recorder::sim::eval::drift(&preset, false, 3, 1500.0, 2.0).unwrap();
+    let on = recorder::sim::eval::drift(&preset, true, 3, 1500.0, 2.0).unwrap();
+    let small = Preset::load("small-2005").unwrap();
+    assert!(recorder::sim::eval::drift(&small, true, 1, 1500.0, 4.0).unwrap_err().to_string().contains("too small"));
     assert!(on.heading_drift_deg < off.heading_drift_deg / 3.0, "heading {on:?} with control, {off:?} without");
     assert!(on.path_drift_mm < off.path_drift_mm / 2.0, "path {on:?} with control, {off:?} without");
 }

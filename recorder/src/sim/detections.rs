@@ -34,13 +34,14 @@ impl VisionNoise {
         }
     }
 
-    /// What `camera` reports of `truth` in frame `frame_seq`.
+    /// What `camera` reports of `truth` in frame `frame_seq` (robot tops at `robot_height_mm`).
     pub fn observe(
         &self,
         camera: &CameraModel,
         frame_seq: u32,
         capture_ns: TimeNs,
         truth: &SimTruth,
+        robot_height_mm: f64,
         rng: &mut SeededRng,
     ) -> Detections {
         let mut robots = Vec::new();
@@ -49,7 +50,7 @@ impl VisionNoise {
                 continue;
             }
             let p = V2::new(r.x_mm + rng.gaussian(self.robot_sigma_mm), r.y_mm + rng.gaussian(self.robot_sigma_mm));
-            let (u, v) = camera.project([p.x, p.y, 150.0]).unwrap_or((0.0, 0.0));
+            let (u, v) = camera.project([p.x, p.y, robot_height_mm]).unwrap_or((0.0, 0.0));
             robots.push(RobotDetection {
                 team: r.team,
                 robot_id: r.robot_id,

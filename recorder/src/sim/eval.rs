@@ -24,9 +24,33 @@ pub struct DriftFigures {
 }
 
 /// Every robot of `preset` drives straight ahead at `speed_mm_per_s` for
-/// `seconds` on lanes 500 mm apart, over `seeds` seeds (each seed gives the
-/// wheels a different imbalance), with the stability control on or off.
-pub fn drift(preset: &Preset, stability: bool, seeds: u64, speed_mm_per_s: f64, seconds: f64) -> DriftFigures {
+/// `seconds` on parallel lanes (at most 500 mm apart), over `seeds` seeds
+/// (each seed gives the wheels a different imbalance), with the stability
+/// control on or off. A run that does not fit on the field is refused.
+pub fn drift(
+    preset: &Preset,
+    stability: bool,
+    seeds: u64,
+    speed_mm_per_s: f64,
+    seconds: f64,
+) -> Result<DriftFigures, RecorderError> {
+    let f = &preset.field;
+    let radius = preset.robot.radius_mm;
+    let lanes = 2.0 * f64::from(preset.robots_per_team);
+    // Lanes across the whole field inside the walls, at most 500 mm apart, wide enough that drift cannot make them touch.
+    let usable_mm = 2.0 * (f.half_width_mm() + f.boundary_mm - radius - 50.0);
+    let lane_mm = (usable_mm / (lanes - 1.0).max(1.0)).min(500.0);
+    let start_x = -f.half_length_mm() + 300.0;
+    let run_mm = speed_mm_per_s * seconds + 0.5 * speed_mm_per_s * speed_mm_per_s / preset.robot.max_accel_mm_per_s2;
+    if lane_mm < 3.0 * radius || start_x + run_mm > f.half_length_mm() + f.boundary_mm - radius - 100.0 {
+        return Err(RecorderError::Config {
+            path: preset.name.clone(),
+            reason: format!(
+                "{:.0} mm/s for {seconds} s needs {run_mm:.0} mm of straight run on {lanes} lanes; the field is too small: lower the speed or the time",
+                speed_mm_per_s
+            ),
+        });
+    }
     let (mut heading, mut path, mut n) = (0.0, 0.0, 0u32);
     for seed in 0..seeds {
         let mut config = SimConfig::new(preset.clone(), seed);
@@ -36,10 +60,8 @@ pub fn drift(preset: &Preset, stability: bool, seeds: u64, speed_mm_per_s: f64, 
         config.radio_loss = 0.0;
         config.vision = None;
         let mut s = Simulation::new(config);
-        let lanes = s.physics.robots.len() as f64;
-        let start_x = -preset.field.half_length_mm() + 300.0;
         for (i, r) in s.physics.robots.iter_mut().enumerate() {
-            r.pos = V2::new(start_x, (i as f64 - (lanes - 1.0) / 2.0) * 500.0);
+            r.pos = V2::new(start_x, (i as f64 - (lanes - 1.0) / 2.0) * lane_mm);
             r.heading_rad = 0.0;
         }
         let robots: Vec<(Team, u8)> = s.physics.robots.iter().map(|r| (r.team, r.robot_id)).collect();
@@ -53,19 +75,19 @@ pub fn drift(preset: &Preset, stability: bool, seeds: u64, speed_mm_per_s: f64, 
             s.run_until(until, &mut out);
         }
         for (i, r) in s.physics.robots.iter().enumerate() {
-            let y0 = (i as f64 - (lanes - 1.0) / 2.0) * 500.0;
+            let y0 = (i as f64 - (lanes - 1.0) / 2.0) * lane_mm;
             heading += wrap_angle(r.heading_rad).abs();
             path += (r.pos.y - y0).abs();
             n += 1;
         }
     }
-    DriftFigures {
+    Ok(DriftFigures {
         runs: n,
         speed_mm_per_s,
         seconds,
         heading_drift_deg: heading / f64::from(n.max(1)) * 180.0 / std::f64::consts::PI,
         path_drift_mm: path / f64::from(n.max(1)),
-    }
+    })
 }
 
 /// How fast the simulator runs, on this thread.

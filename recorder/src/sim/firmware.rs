@@ -43,7 +43,7 @@ pub struct Firmware {
     /// Velocity in the robot frame as the accelerometer integrates it.
     velocity_estimate: V2,
     /// The learned path turn per speed, rad per mm/s.
-    slip_per_mm: f64,
+    slip_rad_per_mm_per_s: f64,
     /// The wheel vector sent last step, robot frame.
     last_wheels: V2,
     rng: SeededRng,
@@ -58,7 +58,7 @@ impl Firmware {
             since_packet_s: f64::INFINITY,
             yaw_error_integral_rad: 0.0,
             velocity_estimate: V2::ZERO,
-            slip_per_mm: 0.0,
+            slip_rad_per_mm_per_s: 0.0,
             last_wheels: V2::ZERO,
             rng: SeededRng::new(seed, 0xF1A3 + robot_index),
         }
@@ -106,12 +106,14 @@ impl Firmware {
         // the wheel vector against it.
         let measured_speed = self.velocity_estimate.norm();
         let pushed = V2::new(self.last_wheels.x, self.last_wheels.y);
-        if measured_speed > 300.0 && pushed.norm() > 300.0 {
+        // Only on straight, steady runs: while turning or speeding up the lag would read as slip.
+        let steady = c.omega_rad_per_s.abs() < 0.2 && gyro.abs() < 0.3 && accel_body.norm() < 500.0;
+        if steady && measured_speed > 300.0 && pushed.norm() > 300.0 {
             let turned_rad = super::geom::wrap_angle(self.velocity_estimate.angle() - pushed.angle());
             let per_mm = turned_rad / measured_speed;
-            self.slip_per_mm += 0.002 * (per_mm - self.slip_per_mm);
+            self.slip_rad_per_mm_per_s += 0.01 * (per_mm - self.slip_rad_per_mm_per_s);
         }
-        let wheels = wanted.rotate(-self.slip_per_mm * wanted.norm());
+        let wheels = wanted.rotate(-self.slip_rad_per_mm_per_s * wanted.norm());
         self.last_wheels = wheels;
         MotorCommand {
             forward_mm_per_s: wheels.x,

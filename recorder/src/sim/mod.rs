@@ -109,7 +109,10 @@ pub struct Simulation {
     next_command: TimeNs,
     next_frame: Vec<TimeNs>,
     frame_seq: Vec<u32>,
-    rng: SeededRng,
+    /// Separate streams, so switching one kind of noise on or off leaves the others' draws alone.
+    radio_rng: SeededRng,
+    drop_rng: SeededRng,
+    vision_rngs: Vec<SeededRng>,
     renderer: Option<Renderer>,
     delayed: VecDeque<LogEntry>,
     external: Vec<(Team, u8, DriveCommand)>,
@@ -159,7 +162,9 @@ impl Simulation {
             now: TimeNs::ZERO,
             next_command: TimeNs::ZERO,
             next_frame,
-            rng: SeededRng::new(config.seed, 0xCA3E),
+            radio_rng: SeededRng::new(config.seed, 0xCA3E),
+            drop_rng: SeededRng::new(config.seed, 0xD809),
+            vision_rngs: (0..p.cameras.len() as u64).map(|i| SeededRng::new(config.seed, 0x7150 + i)).collect(),
             delayed: VecDeque::new(),
             external: Vec::new(),
             events: Vec::new(),
@@ -238,6 +243,8 @@ impl Simulation {
                 })
             })
             .map(|c| c.camera_id)
+            .collect::<std::collections::BTreeSet<u8>>()
+            .into_iter()
             .collect()
     }
 
@@ -280,12 +287,16 @@ impl Simulation {
             let commands: Vec<(u8, DriveCommand)> = match control {
                 TeamControl::Builtin(style) => opponent::plan(team, style, &self.physics, play, stage),
                 TeamControl::External => {
-                    self.external.iter().filter(|(t, _, _)| *t == team).map(|(_, id, c)| (*id, *c)).collect()
+                    // Each command goes out in one packet; without a new one the firmware's link timeout stops the robot.
+                    let mine =
+                        self.external.iter().filter(|(t, _, _)| *t == team).map(|(_, id, c)| (*id, *c)).collect();
+                    self.external.retain(|(t, _, _)| *t != team);
+                    mine
                 }
             };
             for (robot_id, command) in commands {
                 self.radio_sent += 1;
-                if self.rng.chance(self.config.radio_loss) {
+                if self.radio_rng.chance(self.config.radio_loss) {
                     self.radio_lost += 1;
                     continue;
                 }
@@ -305,7 +316,7 @@ impl Simulation {
         let seq = self.frame_seq[cam];
         self.frame_seq[cam] = seq.wrapping_add(1);
         // A dropped frame leaves a gap in the camera's frame numbers, as a real one does.
-        if self.config.frame_drop > 0.0 && self.rng.chance(self.config.frame_drop) {
+        if self.config.frame_drop > 0.0 && self.drop_rng.chance(self.config.frame_drop) {
             return;
         }
         let truth = self.truth();
@@ -318,7 +329,8 @@ impl Simulation {
             self.delayed.insert(at, entry);
         }
         let Some(noise) = self.config.vision.clone() else { return };
-        let detections = noise.observe(&self.cameras[cam], seq, capture, &truth, &mut self.rng);
+        let height_mm = self.physics.robot_spec.height_mm;
+        let detections = noise.observe(&self.cameras[cam], seq, capture, &truth, height_mm, &mut self.vision_rngs[cam]);
         let receive = capture + noise.delay;
         self.delayed.push_back(LogEntry {
             receive_ns: receive,

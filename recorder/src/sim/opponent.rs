@@ -90,7 +90,14 @@ pub fn plan(
                     }
                 } else {
                     // Own half, outside the centre circle.
-                    let mut spot = kickoff_spot(r, own, f.half_length_mm(), f.centre_circle_radius_mm);
+                    let mut spot = kickoff_spot(
+                        r,
+                        own,
+                        f.half_length_mm(),
+                        f.half_width_mm(),
+                        f.centre_circle_radius_mm,
+                        ours.len() as u8,
+                    );
                     if r.robot_id == goalie_id {
                         spot = own_goal - own_goal.unit() * 150.0;
                     }
@@ -228,7 +235,8 @@ fn goalie(r: &RobotBody, physics: &Physics, own_goal: V2) -> DriveCommand {
             y = ball.y + ball_vel.y * t;
         }
     }
-    let y = y.clamp(-f.goal_width_mm / 2.0 + 60.0, f.goal_width_mm / 2.0 - 60.0);
+    let reach = (f.goal_width_mm / 2.0 - 60.0).max(0.0);
+    let y = y.clamp(-reach, reach);
     let line_x = own_goal.x - own_goal.x.signum() * (physics.robot_spec.radius_mm + 40.0);
     let slow_in_area = ball_vel.norm() < 300.0 && f.in_defence_area(defended_side_of(own_goal), ball.point());
     if slow_in_area {
@@ -263,10 +271,19 @@ fn hold_spot(r: &RobotBody, own_goal: V2, ball: V2, half_length: f64) -> V2 {
     spot
 }
 
-fn kickoff_spot(r: &RobotBody, own: pipeline::Side, half_length: f64, circle: f64) -> V2 {
+fn kickoff_spot(
+    r: &RobotBody,
+    own: pipeline::Side,
+    half_length: f64,
+    half_width: f64,
+    circle: f64,
+    per_team: u8,
+) -> V2 {
     let row = f64::from(r.robot_id);
-    let x = own.sign() * (circle + 300.0 + 350.0 * (row % 2.0)).min(half_length - 400.0);
-    let y = (row - 2.5) * 450.0;
+    let x = own.sign() * (circle + 300.0 + 350.0 * (row % 2.0)).min(half_length - 400.0).max(250.0);
+    // Spread across the field's width, whatever the team size.
+    let spacing = (2.0 * half_width - 400.0) / f64::from(per_team.max(2) - 1);
+    let y = (row - f64::from(per_team.max(1) - 1) / 2.0) * spacing.min(450.0);
     V2::new(x, y)
 }
 
@@ -274,5 +291,6 @@ fn support_spot(r: &RobotBody, ball: V2, their_goal: V2, half_width: f64) -> V2 
     let lane = if r.robot_id.is_multiple_of(2) { 1.0 } else { -1.0 };
     let forward = (their_goal - ball).unit();
     let spot = ball + forward * 900.0 + forward.rotate(std::f64::consts::FRAC_PI_2) * (lane * 1000.0);
-    V2::new(spot.x, spot.y.clamp(-half_width + 200.0, half_width - 200.0))
+    let edge = (half_width - 200.0).max(0.0);
+    V2::new(spot.x, spot.y.clamp(-edge, edge))
 }

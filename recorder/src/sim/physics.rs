@@ -13,6 +13,11 @@ use super::geom::{V2, wrap_angle};
 use super::preset::{BallSpec, RobotSpec};
 use pipeline::{FieldGeometry, SeededRng, Side, Team};
 
+/// Thickness of the goal walls, millimetres.
+const GOAL_WALL_MM: f64 = 20.0;
+/// Share of speed the ball keeps off the goal net.
+const NET_RESTITUTION: f64 = 0.2;
+
 /// What a robot's motors are told each step, in the robot's frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MotorCommand {
@@ -46,9 +51,9 @@ pub struct RobotBody {
     /// Acceleration over the last step, field frame (what an accelerometer sees).
     pub accel: V2,
     /// This robot's wheel imbalance: turn rate per speed, rad/s per mm/s.
-    pub yaw_drift_per_mm: f64,
+    pub yaw_drift_rad_per_mm: f64,
     /// This robot's slip: path angle per speed, rad per mm/s.
-    pub slip_per_mm: f64,
+    pub slip_rad_per_mm_per_s: f64,
     /// On the field (robots can be taken off).
     pub active: bool,
 }
@@ -139,8 +144,8 @@ impl Physics {
                     omega_rad_per_s: 0.0,
                     accel: V2::ZERO,
                     // About 3° of heading per metre travelled, either way, and a 2° path slip at 1 m/s.
-                    yaw_drift_per_mm: rng.uniform(-1.0, 1.0) * 0.05e-3,
-                    slip_per_mm: rng.uniform(-1.0, 1.0) * 0.035e-3,
+                    yaw_drift_rad_per_mm: rng.uniform(-1.0, 1.0) * 0.05e-3,
+                    slip_rad_per_mm_per_s: rng.uniform(-1.0, 1.0) * 0.035e-3,
                     active: true,
                 });
             }
@@ -185,8 +190,9 @@ impl Physics {
             let mut omega_target = m.omega_rad_per_s.clamp(-spec.max_omega_rad_per_s, spec.max_omega_rad_per_s);
             if self.slip {
                 // Wheels slip more the faster the robot goes.
-                target = target.rotate(robot.slip_per_mm * speed + self.rng.gaussian_fast(0.002) * speed * 1e-3);
-                omega_target += robot.yaw_drift_per_mm * speed + self.rng.gaussian_fast(0.01);
+                target =
+                    target.rotate(robot.slip_rad_per_mm_per_s * speed + self.rng.gaussian_fast(0.002) * speed * 1e-3);
+                omega_target += robot.yaw_drift_rad_per_mm * speed + self.rng.gaussian_fast(0.01);
             }
             let dv = (target - robot.vel).clamp_norm(spec.max_accel_mm_per_s2 * dt_s);
             robot.accel = dv * (1.0 / dt_s);
@@ -212,10 +218,11 @@ impl Physics {
                 }
                 let d = b.pos - a.pos;
                 let dist = d.norm();
-                if dist >= r2 || dist < 1e-9 {
+                if dist >= r2 {
                     continue;
                 }
-                let n = d * (1.0 / dist);
+                // Two robots on one spot: part them along x, the lower index to the left.
+                let n = if dist > 1e-9 { d * (1.0 / dist) } else { V2::new(1.0, 0.0) };
                 let push = n * ((r2 - dist) / 2.0);
                 let closing = (a.vel - b.vel).dot(n);
                 let (a, b) = split_pair(&mut self.robots, i, j);
@@ -230,10 +237,54 @@ impl Physics {
         }
     }
 
+    /// The solid box of one goal (net and walls), as (x0, x1, y0, y1) in field millimetres.
+    fn goal_box(&self, side: Side) -> (f64, f64, f64, f64) {
+        let f = &self.field;
+        let (near, far) = (f.half_length_mm(), f.half_length_mm() + f.goal_depth_mm + GOAL_WALL_MM);
+        let half_w = f.goal_width_mm / 2.0 + GOAL_WALL_MM;
+        match side {
+            Side::Positive => (near, far, -half_w, half_w),
+            Side::Negative => (-far, -near, -half_w, half_w),
+        }
+    }
+
+    /// The walls of both goals as boxes: two sides and a back each.
+    fn goal_walls(&self) -> Vec<(f64, f64, f64, f64)> {
+        let f = &self.field;
+        let (near, back) = (f.half_length_mm(), f.half_length_mm() + f.goal_depth_mm);
+        let (inner, outer) = (f.goal_width_mm / 2.0, f.goal_width_mm / 2.0 + GOAL_WALL_MM);
+        let mut walls = Vec::new();
+        for sign in [-1.0, 1.0] {
+            let span = |a: f64, b: f64| if sign > 0.0 { (a, b) } else { (-b, -a) };
+            let (x0, x1) = span(near, back + GOAL_WALL_MM);
+            walls.push((x0, x1, inner, outer));
+            walls.push((x0, x1, -outer, -inner));
+            let (bx0, bx1) = span(back, back + GOAL_WALL_MM);
+            walls.push((bx0, bx1, -outer, outer));
+        }
+        walls
+    }
+
     fn keep_robots_inside(&mut self) {
         let lim_x = self.field.half_length_mm() + self.field.boundary_mm - self.robot_spec.radius_mm;
         let lim_y = self.field.half_width_mm() + self.field.boundary_mm - self.robot_spec.radius_mm;
+        let boxes = [self.goal_box(Side::Negative), self.goal_box(Side::Positive)];
+        let radius = self.robot_spec.radius_mm;
         for r in &mut self.robots {
+            // Goals are solid: a robot can reach the mouth but not drive into the net.
+            for (x0, x1, y0, y1) in boxes {
+                let nearest = V2::new(r.pos.x.clamp(x0, x1), r.pos.y.clamp(y0, y1));
+                let d = r.pos - nearest;
+                let dist = d.norm();
+                if dist < radius {
+                    let out = if dist > 1e-9 { d * (1.0 / dist) } else { V2::new(-nearest.x.signum(), 0.0) };
+                    r.pos = nearest + out * radius;
+                    let into = r.vel.dot(out);
+                    if into < 0.0 {
+                        r.vel -= out * into;
+                    }
+                }
+            }
             if r.pos.x.abs() > lim_x {
                 r.pos.x = r.pos.x.clamp(-lim_x, lim_x);
                 r.vel.x = 0.0;
@@ -253,7 +304,9 @@ impl Physics {
     fn step_ball(&mut self, dt_s: f64, motors: &[MotorCommand], events: &mut Vec<PhysicsEvent>) {
         let br = self.ball_spec.radius_mm;
         let spec = self.robot_spec.clone();
-        // A held ball follows its robot until the dribbler stops or the robot kicks.
+        let before = self.ball.pos;
+        // A held ball follows its robot until the dribbler stops, the robot kicks,
+        // or something knocks it off: another robot, a wall or a goal.
         if let Some((team, id)) = self.ball.held_by {
             let Some(i) = self.index_of(team, id) else {
                 self.ball.held_by = None;
@@ -263,13 +316,25 @@ impl Physics {
             let robot = self.robots[i].clone();
             self.ball.pos = self.front_point(&robot);
             self.ball.vel = robot.vel;
-            if m.kick_mm_per_s > 0.0 {
+            let knocked = self
+                .robots
+                .iter()
+                .enumerate()
+                .any(|(j, o)| j != i && o.active && o.pos.dist(self.ball.pos) < spec.radius_mm + br)
+                || !self.ball_fits(self.ball.pos);
+            if m.kick_mm_per_s > 0.0 && !knocked {
                 self.kick(i, m.kick_mm_per_s, events);
-            } else if !m.dribble {
+            } else if !m.dribble || knocked {
                 self.ball.held_by = None;
+                if knocked {
+                    // Back onto the front face, where the collisions below take over.
+                    self.ball.pos = robot.pos + V2::from_angle(robot.heading_rad) * (spec.front_mm + br);
+                }
             }
-            self.check_goal(events);
-            return;
+            if self.ball.held_by.is_some() {
+                self.update_goal(before, events);
+                return;
+            }
         }
 
         let speed = self.ball.vel.norm();
@@ -323,7 +388,20 @@ impl Physics {
             }
         }
         self.collide_ball_walls();
-        self.check_goal(events);
+        self.update_goal(before, events);
+    }
+
+    /// Whether the ball at `p` is clear of walls and goal boxes (or inside a goal it entered).
+    fn ball_fits(&self, p: V2) -> bool {
+        let f = &self.field;
+        let br = self.ball_spec.radius_mm;
+        let inside_walls =
+            p.x.abs() <= f.half_length_mm() + f.boundary_mm - br && p.y.abs() <= f.half_width_mm() + f.boundary_mm - br;
+        let clear_of_goals = self.goal_walls().iter().all(|&(x0, x1, y0, y1)| {
+            let nearest = V2::new(p.x.clamp(x0, x1), p.y.clamp(y0, y1));
+            nearest.dist(p) >= br
+        });
+        inside_walls && clear_of_goals
     }
 
     /// Moves the ball out to `surface` along `normal` and reflects its velocity relative to `surface_vel`.
@@ -361,26 +439,38 @@ impl Physics {
     }
 
     fn collide_ball_walls(&mut self) {
-        let f = &self.field;
+        let f = self.field.clone();
         let br = self.ball_spec.radius_mm;
         let e = self.ball_spec.wall_restitution;
         let hl = f.half_length_mm();
-        let in_mouth = self.ball.pos.y.abs() < f.goal_width_mm / 2.0 - br;
-        let behind_line = self.ball.pos.x.abs() > hl;
-        if behind_line && (in_mouth || self.ball_in_goal) {
-            // Inside a goal: its back and side walls hold the ball and take most of its speed.
-            self.ball_in_goal = true;
+        if self.ball_in_goal {
+            // Inside a goal: its net and walls hold the ball and take most of its speed.
             let back = hl + f.goal_depth_mm - br;
             let side = f.goal_width_mm / 2.0 - br;
             if self.ball.pos.x.abs() > back {
                 self.ball.pos.x = back * self.ball.pos.x.signum();
-                self.ball.vel.x = -self.ball.vel.x * 0.2;
+                self.ball.vel.x = -self.ball.vel.x * NET_RESTITUTION;
             }
             if self.ball.pos.y.abs() > side {
                 self.ball.pos.y = side * self.ball.pos.y.signum();
-                self.ball.vel.y = -self.ball.vel.y * 0.2;
+                self.ball.vel.y = -self.ball.vel.y * NET_RESTITUTION;
             }
             return;
+        }
+        // Outside the goals, their side walls and back wall are solid; the mouth is open.
+        for wall in self.goal_walls() {
+            let (x0, x1, y0, y1) = wall;
+            let nearest = V2::new(self.ball.pos.x.clamp(x0, x1), self.ball.pos.y.clamp(y0, y1));
+            let d = self.ball.pos - nearest;
+            let dist = d.norm();
+            if dist < br {
+                let out = if dist > 1e-9 { d * (1.0 / dist) } else { V2::new(-nearest.x.signum(), 0.0) };
+                self.ball.pos = nearest + out * br;
+                let vn = self.ball.vel.dot(out);
+                if vn < 0.0 {
+                    self.ball.vel -= out * ((1.0 + e) * vn);
+                }
+            }
         }
         let lim_x = hl + f.boundary_mm - br;
         let lim_y = f.half_width_mm() + f.boundary_mm - br;
@@ -394,15 +484,30 @@ impl Physics {
         }
     }
 
-    fn check_goal(&mut self, events: &mut Vec<PhysicsEvent>) {
+    /// Tracks the ball into and out of the goals: it is in a goal once it
+    /// crossed the goal line through the mouth, a goal once wholly over the
+    /// line, and out again when it comes back over the line.
+    fn update_goal(&mut self, before: V2, events: &mut Vec<PhysicsEvent>) {
         let f = &self.field;
-        let crossed = self.ball.pos.x.abs() > f.half_length_mm() + self.ball_spec.radius_mm;
-        if crossed && self.ball.pos.y.abs() < f.goal_width_mm / 2.0 && !self.goal_reported {
-            self.goal_reported = true;
+        let (hl, br) = (f.half_length_mm(), self.ball_spec.radius_mm);
+        let p = self.ball.pos;
+        if !self.ball_in_goal && before.x.abs() <= hl && p.x.abs() > hl && p.y.abs() < f.goal_width_mm / 2.0 {
             self.ball_in_goal = true;
-            let side = if self.ball.pos.x > 0.0 { Side::Positive } else { Side::Negative };
+        }
+        if self.ball_in_goal && p.x.abs() <= hl {
+            self.ball_in_goal = false;
+            self.goal_reported = false;
+        }
+        if self.ball_in_goal && !self.goal_reported && p.x.abs() > hl + br {
+            self.goal_reported = true;
+            let side = if p.x > 0.0 { Side::Positive } else { Side::Negative };
             events.push(PhysicsEvent::Goal { side });
         }
+    }
+
+    /// Whether the ball is inside a goal.
+    pub fn ball_in_goal(&self) -> bool {
+        self.ball_in_goal
     }
 }
 

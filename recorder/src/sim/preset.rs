@@ -136,19 +136,51 @@ impl Preset {
             ));
         }
         let f = &self.field;
+        let r = &self.robot;
+        let b = &self.ball;
+        // Every number must be a number (TOML accepts nan and inf), and the sizes positive.
         for (key, v) in [
             ("field.length_mm", f.length_mm),
             ("field.width_mm", f.width_mm),
+            ("field.line_width_mm", f.line_width_mm),
+            ("field.boundary_mm", f.boundary_mm),
             ("field.goal_width_mm", f.goal_width_mm),
-            ("robot.radius_mm", self.robot.radius_mm),
-            ("robot.max_speed_mm_per_s", self.robot.max_speed_mm_per_s),
-            ("robot.max_accel_mm_per_s2", self.robot.max_accel_mm_per_s2),
-            ("ball.radius_mm", self.ball.radius_mm),
+            ("field.goal_depth_mm", f.goal_depth_mm),
+            ("field.centre_circle_radius_mm", f.centre_circle_radius_mm),
+            ("field.defence_depth_mm", f.defence_depth_mm),
+            ("field.defence_width_mm", f.defence_width_mm),
+            ("field.penalty_mark_mm", f.penalty_mark_mm),
+            ("robot.radius_mm", r.radius_mm),
+            ("robot.front_mm", r.front_mm),
+            ("robot.height_mm", r.height_mm),
+            ("robot.max_speed_mm_per_s", r.max_speed_mm_per_s),
+            ("robot.max_accel_mm_per_s2", r.max_accel_mm_per_s2),
+            ("robot.max_omega_rad_per_s", r.max_omega_rad_per_s),
+            ("robot.max_alpha_rad_per_s2", r.max_alpha_rad_per_s2),
+            ("robot.max_kick_mm_per_s", r.max_kick_mm_per_s),
+            ("ball.radius_mm", b.radius_mm),
+            ("ball.slide_decel_mm_per_s2", b.slide_decel_mm_per_s2),
+            ("ball.roll_decel_mm_per_s2", b.roll_decel_mm_per_s2),
             ("half_duration_s", self.half_duration_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{key} = {v}: must be a positive number"));
             }
+        }
+        for (key, v) in [("ball.wall_restitution", b.wall_restitution), ("ball.robot_restitution", b.robot_restitution)]
+        {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(format!("{key} = {v}: must lie between 0 and 1"));
+            }
+        }
+        if f.length_mm < 1000.0 || f.width_mm < 1000.0 || f.goal_width_mm < 4.0 * b.radius_mm {
+            return bad(format!(
+                "a {} x {} mm field with a {} mm goal is too small to play on (at least 1 m a side, a goal wider than two balls)",
+                f.length_mm, f.width_mm, f.goal_width_mm
+            ));
+        }
+        if self.cameras.is_empty() {
+            return bad("no [[cameras]]: give at least one".into());
         }
         if self.robot.front_mm >= self.robot.radius_mm || self.robot.front_mm <= 0.0 {
             return bad(format!(

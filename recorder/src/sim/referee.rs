@@ -15,6 +15,8 @@ const RESTART_TIMEOUT_S: f64 = 10.0;
 const STUCK_S: f64 = 15.0;
 /// Half time, seconds.
 const HALF_TIME_S: f64 = 5.0;
+/// Time to get into kick-off positions (a 9 m field at 3 m/s, with margin).
+const KICKOFF_PREP_S: f64 = 4.0;
 
 /// Which side a team defends in a half (blue defends negative x in the first half).
 pub fn defended_side(team: Team, stage: GameState) -> Side {
@@ -125,6 +127,10 @@ impl AutoReferee {
             RefereeCommand::ForceStart => PlayState::Running,
             RefereeCommand::FreeKick(t) => PlayState::FreeKick(t),
         };
+        if matches!(self.play, PlayState::Running | PlayState::Kickoff(_) | PlayState::FreeKick(_)) {
+            self.last_ball = self.restart_ball;
+            self.ball_still_since_ns = now;
+        }
         let remaining = match self.stage {
             GameState::FirstHalf | GameState::SecondHalf => self.half_ns - (now - self.stage_start_ns),
             GameState::HalfTime => TimeNs((HALF_TIME_S * 1e9) as i64) - (now - self.stage_start_ns),
@@ -158,7 +164,7 @@ impl AutoReferee {
         self.pending.clear();
         physics.place_ball(V2::ZERO);
         self.issue(now, RefereeCommand::PrepareKickoff(kickoff), Some(V2::ZERO), out);
-        self.schedule(now, STOP_S, RefereeCommand::NormalStart);
+        self.schedule(now, KICKOFF_PREP_S, RefereeCommand::NormalStart);
         self.restart_ball = V2::ZERO;
         self.restart_since_ns = now;
     }
@@ -190,6 +196,10 @@ impl AutoReferee {
         // Scheduled restarts.
         if let Some(i) = self.pending.iter().position(|p| p.at_ns <= now) {
             let p = self.pending.remove(i);
+            if p.command == RefereeCommand::NormalStart && matches!(self.play, PlayState::PrepareKickoff(_)) {
+                // Robots finding their places may have nudged it: a kick-off starts on the spot.
+                physics.place_ball(V2::ZERO);
+            }
             self.issue(now, p.command, None, out);
             self.restart_ball = physics.ball.pos;
             self.restart_since_ns = now;
@@ -197,6 +207,11 @@ impl AutoReferee {
         let ball = physics.ball.pos;
         match self.play {
             PlayState::Kickoff(_) | PlayState::FreeKick(_) => {
+                if physics.ball_in_goal() {
+                    // Straight in from a restart (the rules say a kick-off cannot score directly).
+                    let spot = restart_spot(physics, ball);
+                    physics.place_ball(spot);
+                }
                 if ball.dist(self.restart_ball) > 50.0 {
                     self.play = PlayState::Running;
                     self.ball_still_since_ns = now;
@@ -218,7 +233,7 @@ impl AutoReferee {
                     physics.place_ball(V2::ZERO);
                     self.issue(now, RefereeCommand::Stop, Some(V2::ZERO), out);
                     self.schedule(now, STOP_S, RefereeCommand::PrepareKickoff(other(scorer)));
-                    self.schedule(now, 2.0 * STOP_S, RefereeCommand::NormalStart);
+                    self.schedule(now, STOP_S + KICKOFF_PREP_S, RefereeCommand::NormalStart);
                     return;
                 }
                 // Over the goal line between the posts is a goal about to be counted, not out.
@@ -237,12 +252,25 @@ impl AutoReferee {
                     self.last_ball = ball;
                     self.ball_still_since_ns = now;
                 } else if now - self.ball_still_since_ns >= TimeNs((STUCK_S * 1e9) as i64) {
-                    self.issue(now, RefereeCommand::Stop, Some(ball), out);
+                    // Moved to where play can go on, in case it was stuck against a wall or net.
+                    let spot = restart_spot(physics, ball);
+                    physics.place_ball(spot);
+                    self.issue(now, RefereeCommand::Stop, Some(spot), out);
                     self.schedule(now, STOP_S, RefereeCommand::ForceStart);
                     self.ball_still_since_ns = now;
                 }
             }
-            PlayState::Halt | PlayState::Stop | PlayState::PrepareKickoff(_) => {}
+            PlayState::Halt | PlayState::Stop | PlayState::PrepareKickoff(_) => {
+                // No goal counts out of play: a ball pushed in is put back.
+                if events.iter().any(|e| matches!(e, PhysicsEvent::Goal { .. })) || physics.ball_in_goal() {
+                    let spot = if matches!(self.play, PlayState::PrepareKickoff(_)) {
+                        V2::ZERO
+                    } else {
+                        restart_spot(physics, ball)
+                    };
+                    physics.place_ball(spot);
+                }
+            }
         }
     }
 }

@@ -236,87 +236,97 @@ impl Renderer {
         let c = cam.model.position_mm;
         let (cx, cy, cz) = (c[0] as f32, c[1] as f32, c[2] as f32);
 
-        // Robots: dark sides where the ground ray passes the body, tops with markers.
-        for r in &truth.robots {
-            let centre = V2::new(r.x_mm, r.y_mm);
-            let Some(bbox) = self.bbox(cam, centre, self.robot_radius_mm, 0.0, self.robot_height_mm) else { continue };
-            let k = ((cz - self.robot_height_mm as f32) / cz).max(0.0);
-            let (cos_h, sin_h) = (libm::cos(r.heading_rad) as f32, libm::sin(r.heading_rad) as f32);
-            let team = if r.team == Team::Blue { colour::BLUE } else { colour::YELLOW };
-            let pink = self.pattern.pink.get(usize::from(r.robot_id)).copied().unwrap_or([false; 4]);
-            let markers: Vec<([f32; 2], [f32; 3])> = self
-                .pattern
-                .markers
-                .iter()
-                .zip(pink)
-                .map(|(m, is_pink)| {
-                    let a = r.heading_rad + m.angle_rad;
-                    let at = [(m.distance_mm * libm::cos(a)) as f32, (m.distance_mm * libm::sin(a)) as f32];
-                    (at, if is_pink { colour::PINK } else { colour::GREEN })
-                })
-                .collect();
-            let radius2 = (self.robot_radius_mm * self.robot_radius_mm) as f32;
-            let front = self.robot_front_mm as f32;
-            let dot2 = (self.pattern.team_dot_radius_mm.powi(2)) as f32;
-            let marker2 = (self.pattern.marker_radius_mm.powi(2)) as f32;
-            let (rx, ry) = (r.x_mm as f32, r.y_mm as f32);
-            for y in bbox.1..bbox.3 {
-                for x in bbox.0..bbox.2 {
-                    let [gx, gy] = cam.ground[y * w + x];
-                    // The pixel's ray at robot-top height.
-                    let (tx, ty) = (cx + (gx - cx) * k - rx, cy + (gy - cy) * k - ry);
-                    let forward = tx * cos_h + ty * sin_h;
-                    if tx * tx + ty * ty <= radius2 && forward <= front {
-                        let mut col = colour::TOP;
-                        if tx * tx + ty * ty <= dot2 {
-                            col = team;
-                        } else {
-                            for (at, mc) in &markers {
-                                if (tx - at[0]).powi(2) + (ty - at[1]).powi(2) <= marker2 {
-                                    col = *mc;
-                                }
-                            }
-                        }
-                        paint(x, y, col, &mut noise);
-                    } else {
-                        let (bx, by) = (gx - rx, gy - ry);
-                        if bx * bx + by * by <= radius2 {
-                            paint(x, y, colour::SIDE, &mut noise);
+        // The ball, smeared along its motion over a 4 ms exposure.
+        let ball = |paint: &mut Painter<'_>, noise: &mut NoiseSource| {
+            let b = &truth.ball;
+            let ball_at = V2::new(b.x_mm, b.y_mm);
+            let blur = V2::new(b.vx_mm_per_s, b.vy_mm_per_s) * 0.004;
+            if let Some(bbox) = self.bbox(cam, ball_at, self.ball_radius_mm + blur.norm(), 0.0, self.ball_radius_mm) {
+                let k = ((cz - self.ball_radius_mm as f32) / cz).max(0.0);
+                let r2 = (self.ball_radius_mm * self.ball_radius_mm) as f32;
+                let (bx, by) = (b.x_mm as f32, b.y_mm as f32);
+                let (dx, dy) = (blur.x as f32, blur.y as f32);
+                let len2 = dx * dx + dy * dy;
+                let diameter = 2.0 * self.ball_radius_mm as f32;
+                // A moving ball covers each pixel for part of the exposure only.
+                let coverage = if len2 > 0.0 { (diameter / (diameter + len2.sqrt())).max(0.35) } else { 1.0 };
+                for y in bbox.1..bbox.3 {
+                    for x in bbox.0..bbox.2 {
+                        let i = y * w + x;
+                        let [gx, gy] = cam.ground[i];
+                        let (px, py) = (cx + (gx - cx) * k - bx, cy + (gy - cy) * k - by);
+                        // Distance to the blur segment through the ball's centre.
+                        let t = if len2 > 0.0 { ((px * dx + py * dy) / len2).clamp(-0.5, 0.5) } else { 0.0 };
+                        let (ex, ey) = (px - t * dx, py - t * dy);
+                        let d2 = ex * ex + ey * ey;
+                        if d2 <= r2 {
+                            // A little shading towards the rim.
+                            let shade = 1.0 - 0.35 * d2 / r2;
+                            let under = cam.background[i];
+                            let col = std::array::from_fn(|ch| {
+                                f32::from(under[ch]) * (1.0 - coverage) + colour::BALL[ch] * shade * coverage
+                            });
+                            paint(x, y, col, noise);
                         }
                     }
                 }
             }
-        }
-        // The ball, smeared along its motion over a 4 ms exposure.
-        let b = &truth.ball;
-        let ball_at = V2::new(b.x_mm, b.y_mm);
-        let blur = V2::new(b.vx_mm_per_s, b.vy_mm_per_s) * 0.004;
-        if let Some(bbox) = self.bbox(cam, ball_at, self.ball_radius_mm + blur.norm(), 0.0, self.ball_radius_mm) {
-            let k = ((cz - self.ball_radius_mm as f32) / cz).max(0.0);
-            let r2 = (self.ball_radius_mm * self.ball_radius_mm) as f32;
-            let (bx, by) = (b.x_mm as f32, b.y_mm as f32);
-            let (dx, dy) = (blur.x as f32, blur.y as f32);
-            let len2 = dx * dx + dy * dy;
-            let diameter = 2.0 * self.ball_radius_mm as f32;
-            // A moving ball covers each pixel for part of the exposure only.
-            let coverage = if len2 > 0.0 { (diameter / (diameter + len2.sqrt())).max(0.35) } else { 1.0 };
-            for y in bbox.1..bbox.3 {
-                for x in bbox.0..bbox.2 {
-                    let i = y * w + x;
-                    let [gx, gy] = cam.ground[i];
-                    let (px, py) = (cx + (gx - cx) * k - bx, cy + (gy - cy) * k - by);
-                    // Distance to the blur segment through the ball's centre.
-                    let t = if len2 > 0.0 { ((px * dx + py * dy) / len2).clamp(-0.5, 0.5) } else { 0.0 };
-                    let (ex, ey) = (px - t * dx, py - t * dy);
-                    let d2 = ex * ex + ey * ey;
-                    if d2 <= r2 {
-                        // A little shading towards the rim.
-                        let shade = 1.0 - 0.35 * d2 / r2;
-                        let under = cam.background[i];
-                        let col = std::array::from_fn(|ch| {
-                            f32::from(under[ch]) * (1.0 - coverage) + colour::BALL[ch] * shade * coverage
-                        });
-                        paint(x, y, col, &mut noise);
+        };
+        // Robots' sides first, then the ball, then the tops (highest last), so
+        // nothing lower is painted over something higher.
+        for tops in [false, true] {
+            if tops {
+                ball(&mut paint, &mut noise);
+            }
+            for r in &truth.robots {
+                let centre = V2::new(r.x_mm, r.y_mm);
+                let Some(bbox) = self.bbox(cam, centre, self.robot_radius_mm, 0.0, self.robot_height_mm) else {
+                    continue;
+                };
+                let k = ((cz - self.robot_height_mm as f32) / cz).max(0.0);
+                let (cos_h, sin_h) = (libm::cos(r.heading_rad) as f32, libm::sin(r.heading_rad) as f32);
+                let team = if r.team == Team::Blue { colour::BLUE } else { colour::YELLOW };
+                let pink = self.pattern.pink.get(usize::from(r.robot_id)).copied().unwrap_or([false; 4]);
+                let markers: Vec<([f32; 2], [f32; 3])> = self
+                    .pattern
+                    .markers
+                    .iter()
+                    .zip(pink)
+                    .map(|(m, is_pink)| {
+                        let a = r.heading_rad + m.angle_rad;
+                        let at = [(m.distance_mm * libm::cos(a)) as f32, (m.distance_mm * libm::sin(a)) as f32];
+                        (at, if is_pink { colour::PINK } else { colour::GREEN })
+                    })
+                    .collect();
+                let radius2 = (self.robot_radius_mm * self.robot_radius_mm) as f32;
+                let front = self.robot_front_mm as f32;
+                let dot2 = (self.pattern.team_dot_radius_mm.powi(2)) as f32;
+                let marker2 = (self.pattern.marker_radius_mm.powi(2)) as f32;
+                let (rx, ry) = (r.x_mm as f32, r.y_mm as f32);
+                for y in bbox.1..bbox.3 {
+                    for x in bbox.0..bbox.2 {
+                        let [gx, gy] = cam.ground[y * w + x];
+                        // The pixel's ray at robot-top height.
+                        let (tx, ty) = (cx + (gx - cx) * k - rx, cy + (gy - cy) * k - ry);
+                        let forward = tx * cos_h + ty * sin_h;
+                        if tops && tx * tx + ty * ty <= radius2 && forward <= front {
+                            let mut col = colour::TOP;
+                            if tx * tx + ty * ty <= dot2 {
+                                col = team;
+                            } else {
+                                for (at, mc) in &markers {
+                                    if (tx - at[0]).powi(2) + (ty - at[1]).powi(2) <= marker2 {
+                                        col = *mc;
+                                    }
+                                }
+                            }
+                            paint(x, y, col, &mut noise);
+                        } else if !tops {
+                            let (bx, by) = (gx - rx, gy - ry);
+                            if bx * bx + by * by <= radius2 {
+                                paint(x, y, colour::SIDE, &mut noise);
+                            }
+                        }
                     }
                 }
             }
@@ -429,6 +439,9 @@ pub fn write_png(frame: &CameraFrame, path: &std::path::Path) -> Result<(), crat
     writer.write_image_data(&frame.data).map_err(fail)?;
     writer.finish().map_err(fail)
 }
+
+/// Paints one pixel a colour, under the frame's light, with noise.
+type Painter<'a> = dyn FnMut(usize, usize, [f32; 3], &mut NoiseSource) + 'a;
 
 /// Sensor noise: one random byte per channel through a table of normal
 /// quantiles, so each value costs a shift, not a logarithm.
