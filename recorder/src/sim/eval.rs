@@ -8,6 +8,9 @@ use pipeline::{Team, TimeNs};
 use serde::Serialize;
 use std::time::Instant;
 
+/// Seconds of straight driving before drift is measured.
+pub const WARM_UP_S: f64 = 1.0;
+
 /// Drift of robots told to drive straight.
 #[derive(Debug, Clone, Serialize)]
 pub struct DriftFigures {
@@ -41,7 +44,8 @@ pub fn drift(
     let usable_mm = 2.0 * (f.half_width_mm() + f.boundary_mm - radius - 50.0);
     let lane_mm = (usable_mm / (lanes - 1.0).max(1.0)).min(500.0);
     let start_x = -f.half_length_mm() + 300.0;
-    let run_mm = speed_mm_per_s * seconds + 0.5 * speed_mm_per_s * speed_mm_per_s / preset.robot.max_accel_mm_per_s2;
+    let run_mm = speed_mm_per_s * (seconds + WARM_UP_S)
+        + 0.5 * speed_mm_per_s * speed_mm_per_s / preset.robot.max_accel_mm_per_s2;
     if lane_mm < 3.0 * radius || start_x + run_mm > f.half_length_mm() + f.boundary_mm - radius - 100.0 {
         return Err(RecorderError::Config {
             path: preset.name.clone(),
@@ -66,18 +70,25 @@ pub fn drift(
         }
         let robots: Vec<(Team, u8)> = s.physics.robots.iter().map(|r| (r.team, r.robot_id)).collect();
         let mut out = Vec::new();
-        let ticks = (seconds / super::COMMAND_INTERVAL.as_secs_f64()).round() as u32;
-        for _ in 0..ticks {
-            for &(team, id) in &robots {
-                s.send(team, id, DriveCommand { forward_mm_per_s: speed_mm_per_s, ..Default::default() });
+        let mut drive = |s: &mut Simulation, for_s: f64| {
+            let ticks = (for_s / super::COMMAND_INTERVAL.as_secs_f64()).round() as u32;
+            for _ in 0..ticks {
+                for &(team, id) in &robots {
+                    s.send(team, id, DriveCommand { forward_mm_per_s: speed_mm_per_s, ..Default::default() });
+                }
+                let until = s.now() + super::COMMAND_INTERVAL;
+                s.run_until(until, &mut out);
             }
-            let until = s.now() + super::COMMAND_INTERVAL;
-            s.run_until(until, &mut out);
-        }
-        for (i, r) in s.physics.robots.iter().enumerate() {
-            let y0 = (i as f64 - (lanes - 1.0) / 2.0) * lane_mm;
-            heading += wrap_angle(r.heading_rad).abs();
-            path += (r.pos.y - y0).abs();
+        };
+        // The firmware learns its wheels' slip on straight runs, as it would
+        // have done in the minutes before; measure once it has had a second of it.
+        drive(&mut s, WARM_UP_S);
+        let start: Vec<(V2, f64)> = s.physics.robots.iter().map(|r| (r.pos, r.heading_rad)).collect();
+        drive(&mut s, seconds);
+        for (r, (p0, h0)) in s.physics.robots.iter().zip(&start) {
+            heading += wrap_angle(r.heading_rad - h0).abs();
+            // Sideways from the line the robot was on, along the way it was facing.
+            path += (r.pos - *p0).cross(V2::from_angle(*h0)).abs();
             n += 1;
         }
     }
