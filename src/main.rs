@@ -109,6 +109,24 @@ enum SimCommand {
 
 #[derive(Subcommand)]
 enum EvalCommand {
+    /// Vision against ground truth: rendered frames per lighting scenario, both blob finders.
+    Vision {
+        /// Field preset.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// A lighting scenario, or `all`.
+        #[arg(long, default_value = "all")]
+        scenario: String,
+        /// Frames per scenario (spread over the cameras).
+        #[arg(long, default_value_t = 200)]
+        frames: u32,
+        /// Seed of the match.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Heading and path drift of robots driving straight, stability control on and off.
     Drift {
         /// Field preset.
@@ -583,6 +601,53 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 frame.width_px,
                 frame.height_px
             );
+        }
+        Command::Eval(EvalCommand::Vision { preset, scenario, frames, seed, json }) => {
+            use recorder::sim::LightScenario;
+            let preset = recorder::sim::Preset::load(&preset)?;
+            let scenarios: Vec<LightScenario> = if scenario == "all" {
+                LightScenario::ALL.to_vec()
+            } else {
+                vec![scenario.parse().map_err(anyhow::Error::msg)?]
+            };
+            if frames == 0 {
+                bail!("--frames must be at least 1");
+            }
+            let calibration = pipeline::vision::ColourCalibration::ssl_default();
+            let bar = progress(scenarios.len() as u64, "evaluating");
+            let mut all = Vec::new();
+            for (i, sc) in scenarios.iter().enumerate() {
+                all.extend(recorder::sim::eval::vision(&preset, *sc, frames, &calibration, seed)?);
+                bar.set_position(i as u64 + 1);
+            }
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&all)?);
+            } else {
+                println!(
+                    "vision on {} rendered frames per scenario ({} preset, default calibration):",
+                    all.first().map(|f| f.frames).unwrap_or(0),
+                    preset.name
+                );
+                println!(
+                    "  {:11} {:13} {:>8} {:>8} {:>9} {:>8} {:>9} {:>8} {:>9}",
+                    "scenario", "finder", "recall", "id ok", "false/fr", "ball", "pos mm", "p95 mm", "head deg"
+                );
+                for f in &all {
+                    println!(
+                        "  {:11} {:13} {:>7.2}% {:>7.2}% {:>9.3} {:>7.2}% {:>9.2} {:>8.2} {:>9.2}",
+                        f.scenario,
+                        f.mode,
+                        100.0 * f.robot_recall,
+                        100.0 * f.id_correct,
+                        f.false_robots_per_frame,
+                        100.0 * f.ball_recall,
+                        f.median_position_error_mm,
+                        f.p95_position_error_mm,
+                        f.median_heading_error_deg
+                    );
+                }
+            }
         }
         Command::Eval(EvalCommand::Drift { preset, seeds, speed, seconds, json }) => {
             let preset = recorder::sim::Preset::load(&preset)?;

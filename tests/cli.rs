@@ -226,3 +226,18 @@ fn sim_match_in_real_time_takes_the_wall_clock_it_plays() {
     let took = start.elapsed().as_secs_f64();
     assert!(took >= 1.5, "a 1.5 s match paced to the wall clock took {took:.3} s");
 }
+
+#[test]
+fn eval_vision_reports_every_figure_per_finder() {
+    let out: serde_json::Value =
+        serde_json::from_str(&ok(&["eval", "vision", "--scenario", "uniform", "--frames", "4", "--json"])).unwrap();
+    let rows = out.as_array().unwrap();
+    assert_eq!(rows.len(), 2, "adaptive and lookup table");
+    for row in rows {
+        for key in ["robot_recall", "id_correct", "false_robots_per_frame", "ball_recall", "median_position_error_mm"] {
+            assert!(row[key].is_number(), "{key} in {row}");
+        }
+        assert!(row["robot_recall"].as_f64().unwrap() > 0.9, "{row}");
+    }
+    assert!(fails(&["eval", "vision", "--scenario", "disco"]).contains("lights-off"));
+}

@@ -170,3 +170,122 @@ pub fn bench(preset: &Preset, physics_s: f64, seed: u64) -> Result<SimBench, Rec
         score: (s.referee.score_blue, s.referee.score_yellow),
     })
 }
+
+/// Vision accuracy in one lighting scenario, one blob finder.
+#[derive(Debug, Clone, Serialize)]
+pub struct VisionFigures {
+    /// Lighting scenario.
+    pub scenario: String,
+    /// Blob finder: adaptive or lookup_table.
+    pub mode: String,
+    /// Frames processed.
+    pub frames: u32,
+    /// Visible robots found (any id) within 100 mm, share.
+    pub robot_recall: f64,
+    /// Of those, share with the right team and id.
+    pub id_correct: f64,
+    /// Detections with no robot within 100 mm, per frame.
+    pub false_robots_per_frame: f64,
+    /// Visible balls found within 50 mm, share.
+    pub ball_recall: f64,
+    /// Median position error of matched robots, millimetres.
+    pub median_position_error_mm: f64,
+    /// 95th percentile position error, millimetres.
+    pub p95_position_error_mm: f64,
+    /// Median heading error of matched robots, degrees.
+    pub median_heading_error_deg: f64,
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Renders `frames` moments of a match per camera under `scenario` and runs
+/// vision over them with `calibration`, in both blob modes, against the truth.
+pub fn vision(
+    preset: &Preset,
+    scenario: super::LightScenario,
+    frames: u32,
+    calibration: &pipeline::vision::ColourCalibration,
+    seed: u64,
+) -> Result<Vec<VisionFigures>, RecorderError> {
+    use pipeline::vision::{BlobMode, Vision};
+    let mut s = Simulation::new(SimConfig::new(preset.clone(), seed));
+    let renderer = super::Renderer::new(preset, s.cameras(), scenario, seed);
+    let mut vision = Vision::new(calibration, s.cameras().to_vec(), preset.pattern.clone())
+        .map_err(|reason| RecorderError::Config { path: "calibration".into(), reason })?;
+    let mut sink = Vec::new();
+    // Moments spread over a minute of play, each seen by every camera.
+    let mut moments = Vec::new();
+    for k in 0..frames.div_ceil(s.cameras().len() as u32).max(1) {
+        s.run_until(TimeNs::from_millis(3000 + i64::from(k) * 233), &mut sink);
+        sink.clear();
+        let truth = s.truth();
+        for cam in 0..s.cameras().len() {
+            moments.push((cam, renderer.render(cam, k, s.now(), &truth), truth.clone()));
+        }
+    }
+    let mut out = Vec::new();
+    for mode in [BlobMode::Adaptive, BlobMode::LookupTable] {
+        vision.mode = mode;
+        let (mut visible, mut recalled, mut right_id, mut false_robots) = (0u32, 0u32, 0u32, 0u32);
+        let (mut balls_visible, mut balls_found) = (0u32, 0u32);
+        let (mut pos_err, mut heading_err) = (Vec::new(), Vec::new());
+        for (cam, frame, truth) in &moments {
+            let camera_id = s.cameras()[*cam].camera_id;
+            let det = vision
+                .process(frame)
+                .map_err(|e| RecorderError::Config { path: "vision".into(), reason: e.to_string() })?;
+            for r in truth.robots.iter().filter(|r| r.visible_to_cameras.contains(&camera_id)) {
+                visible += 1;
+                let near = det
+                    .robots
+                    .iter()
+                    .map(|d| (d, (d.x_mm - r.x_mm).hypot(d.y_mm - r.y_mm)))
+                    .filter(|(_, e)| *e < 100.0)
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                if let Some((d, e)) = near {
+                    recalled += 1;
+                    if d.team == r.team && d.robot_id == r.robot_id {
+                        right_id += 1;
+                        pos_err.push(e);
+                        heading_err.push(wrap_angle(d.heading_rad - r.heading_rad).abs().to_degrees());
+                    }
+                }
+            }
+            false_robots += det
+                .robots
+                .iter()
+                .filter(|d| !truth.robots.iter().any(|r| (d.x_mm - r.x_mm).hypot(d.y_mm - r.y_mm) < 100.0))
+                .count() as u32;
+            if truth.ball.visible_to_cameras.contains(&camera_id) {
+                balls_visible += 1;
+                if det.balls.first().is_some_and(|b| (b.x_mm - truth.ball.x_mm).hypot(b.y_mm - truth.ball.y_mm) < 50.0)
+                {
+                    balls_found += 1;
+                }
+            }
+        }
+        let share = |a: u32, b: u32| if b == 0 { f64::NAN } else { f64::from(a) / f64::from(b) };
+        out.push(VisionFigures {
+            scenario: scenario.name().into(),
+            mode: match mode {
+                BlobMode::Adaptive => "adaptive".into(),
+                BlobMode::LookupTable => "lookup_table".into(),
+            },
+            frames: moments.len() as u32,
+            robot_recall: share(recalled, visible),
+            id_correct: share(right_id, recalled),
+            false_robots_per_frame: f64::from(false_robots) / moments.len().max(1) as f64,
+            ball_recall: share(balls_found, balls_visible),
+            median_position_error_mm: quantile(&mut pos_err, 0.5),
+            p95_position_error_mm: quantile(&mut pos_err, 0.95),
+            median_heading_error_deg: quantile(&mut heading_err, 0.5),
+        });
+    }
+    Ok(out)
+}
