@@ -120,6 +120,10 @@ enum EvalCommand {
         /// Frames per scenario (spread over the cameras).
         #[arg(long, default_value_t = 200)]
         frames: u32,
+        /// Colour calibration: `auto` (voted from the simulator's truth), `default`
+        /// (hand-drawn boxes for even light), or a calibration .toml file.
+        #[arg(long, default_value = "auto")]
+        calibration: String,
         /// Seed of the match.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -602,7 +606,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 frame.height_px
             );
         }
-        Command::Eval(EvalCommand::Vision { preset, scenario, frames, seed, json }) => {
+        Command::Eval(EvalCommand::Vision { preset, scenario, frames, calibration, seed, json }) => {
+            let calibration_name = calibration.clone();
             use recorder::sim::LightScenario;
             let preset = recorder::sim::Preset::load(&preset)?;
             let scenarios: Vec<LightScenario> = if scenario == "all" {
@@ -613,7 +618,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if frames == 0 {
                 bail!("--frames must be at least 1");
             }
-            let calibration = pipeline::vision::ColourCalibration::ssl_default();
+            let calibration = match calibration.as_str() {
+                // Voted on other moments of another match than the one evaluated.
+                "auto" => recorder::sim::auto_calibration(&preset, &recorder::sim::LightScenario::ALL, 6, seed + 1000),
+                "default" => pipeline::vision::ColourCalibration::ssl_default(),
+                path => recorder::calibration::load(std::path::Path::new(path))?,
+            };
             let bar = progress(scenarios.len() as u64, "evaluating");
             let mut all = Vec::new();
             for (i, sc) in scenarios.iter().enumerate() {
@@ -625,9 +635,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&all)?);
             } else {
                 println!(
-                    "vision on {} rendered frames per scenario ({} preset, default calibration):",
+                    "vision on {} rendered frames per scenario ({} preset, {} calibration):",
                     all.first().map(|f| f.frames).unwrap_or(0),
-                    preset.name
+                    preset.name,
+                    calibration_name
                 );
                 println!(
                     "  {:11} {:13} {:>8} {:>8} {:>9} {:>8} {:>9} {:>8} {:>9}",

@@ -30,6 +30,7 @@
 #![deny(missing_docs)]
 
 pub mod bench;
+pub mod calibration;
 mod error;
 mod log;
 pub mod sample;

@@ -8,6 +8,7 @@
 //! lockstep and deterministic from its seed; pacing it to the wall clock is
 //! the caller's choice.
 
+mod autocal;
 mod detections;
 pub mod eval;
 mod firmware;
@@ -18,6 +19,7 @@ mod preset;
 mod referee;
 mod render;
 
+pub use autocal::auto_calibration;
 pub use detections::VisionNoise;
 pub use firmware::{DriveCommand, Firmware, LINK_TIMEOUT_S};
 pub use geom::{V2, wrap_angle};

@@ -1,0 +1,109 @@
+//! An automatic first colour calibration from the simulator's ground truth,
+//! so a simulated match needs no person at the calibration tool: frames are
+//! rendered under the lighting scenarios, the truth says where every team
+//! dot, marker and ball is, and the HSV cells of their pixels are voted for
+//! their colour — against the votes of the carpet and lines around them, so
+//! a cell that the background fills as often is left undrawn.
+
+use super::{LightScenario, Preset, Renderer, SimConfig, Simulation};
+use pipeline::vision::{ColourCalibration, HsvCell, rgb_to_hsv};
+use pipeline::{CameraFrame, CameraModel, Team, TimeNs};
+use std::collections::BTreeMap;
+
+const LABELS: [&str; 5] = ["orange", "blue", "yellow", "pink", "green"];
+
+/// Votes per HSV cell: one count per label, and one for background.
+#[derive(Default)]
+struct Votes {
+    cells: BTreeMap<HsvCell, [u32; 6]>,
+}
+
+impl Votes {
+    fn vote(&mut self, frame: &CameraFrame, (u, v): (f64, f64), radius_px: f64, slot: usize) {
+        let r = radius_px.max(0.5);
+        let (w, h) = (frame.width_px as i64, frame.height_px as i64);
+        for y in (v - r).floor() as i64..=(v + r).ceil() as i64 {
+            for x in (u - r).floor() as i64..=(u + r).ceil() as i64 {
+                if x < 0 || y < 0 || x >= w || y >= h {
+                    continue;
+                }
+                if (x as f64 + 0.5 - u).hypot(y as f64 + 0.5 - v) > r {
+                    continue;
+                }
+                let i = ((y * w + x) * 3) as usize;
+                let (hd, s, val) = rgb_to_hsv(frame.data[i], frame.data[i + 1], frame.data[i + 2]);
+                self.cells.entry(HsvCell::of(hd, s, val)).or_default()[slot] += 1;
+            }
+        }
+    }
+}
+
+/// A calibration voted from `moments` frames per camera under each of `scenarios`.
+pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u32, seed: u64) -> ColourCalibration {
+    let mut votes = Votes::default();
+    let mut sim = Simulation::new(SimConfig::new(preset.clone(), seed));
+    let cameras: Vec<CameraModel> = sim.cameras().to_vec();
+    let renderers: Vec<Renderer> = scenarios.iter().map(|&s| Renderer::new(preset, &cameras, s, seed)).collect();
+    let mut sink = Vec::new();
+    let layout = &preset.pattern;
+    for k in 0..moments {
+        sim.run_until(TimeNs::from_millis(2000 + i64::from(k) * 1700), &mut sink);
+        sink.clear();
+        let truth = sim.truth();
+        for renderer in &renderers {
+            for (ci, cam) in cameras.iter().enumerate() {
+                let frame = renderer.render(ci, k, sim.now(), &truth);
+                let px_per_mm = cam.focal_px / (cam.position_mm[2] - preset.robot.height_mm);
+                let z = preset.robot.height_mm;
+                for r in truth.robots.iter().filter(|r| r.visible_to_cameras.contains(&cam.camera_id)) {
+                    let Some(centre) = cam.project([r.x_mm, r.y_mm, z]) else { continue };
+                    let team_slot = if r.team == Team::Blue { 1 } else { 2 };
+                    // Inner parts only, away from the anti-aliased rims.
+                    votes.vote(&frame, centre, layout.team_dot_radius_mm * px_per_mm * 0.6, team_slot);
+                    let pink = layout.pink.get(usize::from(r.robot_id)).copied().unwrap_or([false; 4]);
+                    for (m, is_pink) in layout.markers.iter().zip(pink) {
+                        let a = r.heading_rad + m.angle_rad;
+                        let at = [r.x_mm + m.distance_mm * libm::cos(a), r.y_mm + m.distance_mm * libm::sin(a), z];
+                        if let Some(p) = cam.project(at) {
+                            votes.vote(
+                                &frame,
+                                p,
+                                layout.marker_radius_mm * px_per_mm * 0.6,
+                                if is_pink { 3 } else { 4 },
+                            );
+                        }
+                    }
+                    // The carpet just outside the robot speaks for the background.
+                    for side in [-1.0, 1.0] {
+                        let out = [r.x_mm + side * (preset.robot.radius_mm + 60.0), r.y_mm, 0.0];
+                        if let Some(p) = cam.project(out) {
+                            votes.vote(&frame, p, 6.0, 5);
+                        }
+                    }
+                }
+                if truth.ball.visible_to_cameras.contains(&cam.camera_id)
+                    && let Some(p) = cam.project([truth.ball.x_mm, truth.ball.y_mm, truth.ball.z_mm])
+                {
+                    votes.vote(&frame, p, preset.ball.radius_mm * px_per_mm * 0.5, 0);
+                }
+                // A coarse grid of the empty field: carpet and lines.
+                for gy in (8..frame.height_px).step_by(24) {
+                    for gx in (8..frame.width_px).step_by(24) {
+                        votes.vote(&frame, (f64::from(gx), f64::from(gy)), 0.5, 5);
+                    }
+                }
+            }
+        }
+    }
+    let mut cal = ColourCalibration::ssl_default();
+    cal.regions.clear();
+    for (cell, counts) in &votes.cells {
+        let (best, &n) =
+            counts[..5].iter().enumerate().max_by_key(|(i, n)| (**n, std::cmp::Reverse(*i))).unwrap_or((0, &0));
+        // A colour's cell, unless the background fills it about as often.
+        if n >= 3 && n > 2 * counts[5] {
+            cal.cells.push((*cell, LABELS[best].to_owned()));
+        }
+    }
+    cal
+}
