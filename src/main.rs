@@ -225,6 +225,21 @@ enum LogCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Vision per frame, one thread, at 640x480 and 1920x1080, against an OpenCV baseline in the same run.
+    Vision {
+        /// Field preset.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// Frames at 640x480 (a quarter as many at 1920x1080).
+        #[arg(long, default_value_t = 200)]
+        frames: usize,
+        /// The Python with opencv-python-headless for the baseline.
+        #[arg(long, default_value = "python3")]
+        python: String,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Simulator speed: physics against real time, and a whole detection-level match.
     Sim {
         /// Field preset.
@@ -687,6 +702,37 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     off.heading_drift_deg / on.heading_drift_deg.max(1e-9),
                     off.path_drift_mm / on.path_drift_mm.max(1e-9)
                 );
+            }
+        }
+        Command::Bench(BenchCommand::Vision { preset, frames, python, json }) => {
+            let preset = recorder::sim::Preset::load(&preset)?;
+            if frames == 0 {
+                bail!("--frames must be at least 1");
+            }
+            let timings = recorder::sim::eval::vision_bench(&preset, frames, &python, &std::env::temp_dir())?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&timings)?);
+            } else {
+                println!("vision bench, one thread, rendered frames (shadows):");
+                for t in &timings {
+                    let ratio =
+                        t.opencv_median_ms.map(|o| format!("{:.1}x", o / t.adaptive_median_ms)).unwrap_or("-".into());
+                    println!(
+                        "  {}x{} ({} frames): adaptive median {:.3} ms p99 {:.3} ms | lookup table median {:.3} ms p99 {:.3} ms | copy {:.4} ms | OpenCV {} | OpenCV / adaptive {}",
+                        t.size_px.0,
+                        t.size_px.1,
+                        t.frames,
+                        t.adaptive_median_ms,
+                        t.adaptive_p99_ms,
+                        t.lookup_median_ms,
+                        t.lookup_p99_ms,
+                        t.copy_median_ms,
+                        t.opencv_median_ms
+                            .map(|m| format!("{m:.3} ms"))
+                            .unwrap_or_else(|| t.opencv_note.clone().unwrap_or_default()),
+                        ratio
+                    );
+                }
             }
         }
         Command::Bench(BenchCommand::Sim { preset, physics_seconds, json }) => {

@@ -146,11 +146,20 @@ pub struct GrowLimits {
     pub max_value_diff: f64,
     /// Blobs smaller than this are dropped.
     pub min_area_px: u32,
+    /// A blob growing past this has run into the background (a seed on the
+    /// carpet); it stops there and is dropped, its pixels kept from reuse.
+    pub max_area_px: u32,
 }
 
 impl Default for GrowLimits {
     fn default() -> Self {
-        GrowLimits { min_saturation: 0.35, max_hue_diff_deg: 14.0, max_value_diff: 0.22, min_area_px: 4 }
+        GrowLimits {
+            min_saturation: 0.35,
+            max_hue_diff_deg: 14.0,
+            max_value_diff: 0.22,
+            min_area_px: 4,
+            max_area_px: 5000,
+        }
     }
 }
 
@@ -160,6 +169,8 @@ pub struct HsvLut {
     table: Vec<[u8; 4]>,
     /// cos and sin of each hue byte, for circular means.
     hue_vec: [[f32; 2]; 256],
+    /// The labels alone (a quarter of the size), for the seed scan over every pixel.
+    labels: Vec<LabelId>,
 }
 
 impl HsvLut {
@@ -184,7 +195,13 @@ impl HsvLut {
             let a = k as f64 / 256.0 * std::f64::consts::TAU;
             [libm::cos(a) as f32, libm::sin(a) as f32]
         });
-        HsvLut { table, hue_vec }
+        let labels = table.iter().map(|e| e[0]).collect();
+        HsvLut { table, hue_vec, labels }
+    }
+
+    #[inline]
+    fn label(&self, px: &[u8]) -> LabelId {
+        self.labels[(usize::from(px[0] >> 2) << 12) | (usize::from(px[1] >> 2) << 6) | usize::from(px[2] >> 2)]
     }
 
     #[inline]
@@ -211,10 +228,12 @@ pub fn adaptive_blobs(
     let mut stack: Vec<u32> = Vec::new();
     let mut blobs = Vec::new();
     let min_sat = (limits.min_saturation * 255.0) as u8;
-    let max_dh = (limits.max_hue_diff_deg / 360.0 * 256.0) as i32;
     let max_dv = (limits.max_value_diff * 255.0) as i32;
+    // Hue closeness as a dot product with the running mean vector, squared, so no angle is ever taken.
+    let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
+    let cos_max2 = cos_max * cos_max;
     for seed in 0..n {
-        if taken[seed] {
+        if taken[seed] || hsv_lut.label(&rgb[seed * 3..seed * 3 + 3]) == NO_LABEL {
             continue;
         }
         let first = hsv_lut.get(&rgb[seed * 3..seed * 3 + 3]);
@@ -230,6 +249,11 @@ pub fn adaptive_blobs(
         stack.clear();
         stack.push(seed as u32);
         while let Some(i) = stack.pop() {
+            if blob.area_px >= limits.max_area_px {
+                // Leave the rest taken (so nothing refloods it) and give the blob up below.
+                stack.clear();
+                break;
+            }
             let i = i as usize;
             let px = hsv_lut.get(&rgb[i * 3..i * 3 + 3]);
             let (x, y) = ((i % width_px) as u32, (i / width_px) as u32);
@@ -240,7 +264,7 @@ pub fn adaptive_blobs(
             value_sum += f32::from(px[3]);
             sat_sum += f32::from(px[2]);
             let count = blob.area_px as f32;
-            let avg_hue = (libm::atan2f(hue_y, hue_x) / std::f32::consts::TAU * 256.0).rem_euclid(256.0) as i32;
+            let mean_len2 = hue_x * hue_x + hue_y * hue_y;
             let avg_value = (value_sum / count) as i32;
             let try_join = |j: usize, taken: &mut [bool], stack: &mut Vec<u32>| {
                 if taken[j] {
@@ -250,9 +274,10 @@ pub fn adaptive_blobs(
                 if q[2] < min_sat {
                     return;
                 }
-                let dh = (i32::from(q[1]) - avg_hue).rem_euclid(256);
-                let dh = dh.min(256 - dh);
-                let close = dh <= max_dh && (i32::from(q[3]) - avg_value).abs() <= max_dv;
+                let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
+                let along = qc * hue_x + qs * hue_y;
+                let hue_close = along > 0.0 && along * along >= cos_max2 * mean_len2;
+                let close = hue_close && (i32::from(q[3]) - avg_value).abs() <= max_dv;
                 if q[0] == first_label || close {
                     taken[j] = true;
                     stack.push(j as u32);
@@ -271,7 +296,7 @@ pub fn adaptive_blobs(
                 try_join(i + width_px, &mut taken, &mut stack);
             }
         }
-        if blob.area_px < limits.min_area_px {
+        if blob.area_px < limits.min_area_px || blob.area_px >= limits.max_area_px {
             continue;
         }
         // The blob's label from its average colour; the nearest region where nobody drew.

@@ -289,3 +289,124 @@ pub fn vision(
     }
     Ok(out)
 }
+
+/// Timing of one frame size.
+#[derive(Debug, Clone, Serialize)]
+pub struct VisionTiming {
+    /// Frame size.
+    pub size_px: (u32, u32),
+    /// Frames timed.
+    pub frames: usize,
+    /// Adaptive blobs, median milliseconds per frame, one thread.
+    pub adaptive_median_ms: f64,
+    /// Adaptive blobs, 99th percentile.
+    pub adaptive_p99_ms: f64,
+    /// Lookup-table blobs, median.
+    pub lookup_median_ms: f64,
+    /// Lookup-table blobs, 99th percentile.
+    pub lookup_p99_ms: f64,
+    /// Copying the frame once, median: the floor.
+    pub copy_median_ms: f64,
+    /// The OpenCV baseline's median on the same frames, if it ran.
+    pub opencv_median_ms: Option<f64>,
+    /// Why it did not run, if it did not.
+    pub opencv_note: Option<String>,
+}
+
+fn median_p99(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[(v.len() * 99 / 100).min(v.len() - 1)])
+}
+
+/// Times vision on `frames` rendered frames at 640×480 and 1920×1080 of
+/// `preset`, single thread, and the OpenCV baseline script through `python`.
+pub fn vision_bench(
+    preset: &Preset,
+    frames: usize,
+    python: &str,
+    dir: &std::path::Path,
+) -> Result<Vec<VisionTiming>, RecorderError> {
+    use pipeline::vision::{BlobMode, Vision};
+    let mut out = Vec::new();
+    for scale in [1.0, 3.0] {
+        let mut p = preset.clone();
+        for c in &mut p.cameras {
+            c.width_px = (f64::from(c.width_px) * scale) as u32;
+            c.height_px = if scale > 1.0 { 1080 } else { c.height_px };
+            c.focal_px *= scale;
+        }
+        let mut s = Simulation::new(SimConfig::new(p.clone(), 1));
+        let renderer = super::Renderer::new(&p, s.cameras(), super::LightScenario::Shadows, 1);
+        let calibration =
+            super::auto_calibration(preset, &[super::LightScenario::Uniform, super::LightScenario::Shadows], 3, 7);
+        let mut vision = Vision::new(&calibration, s.cameras().to_vec(), p.pattern.clone())
+            .map_err(|reason| RecorderError::Config { path: "calibration".into(), reason })?;
+        let n = if scale > 1.0 { frames.div_ceil(4) } else { frames };
+        let mut rendered = Vec::with_capacity(n);
+        let mut sink = Vec::new();
+        for k in 0..n {
+            s.run_until(TimeNs::from_millis(3000 + k as i64 * 97), &mut sink);
+            sink.clear();
+            rendered.push(renderer.render(k % s.cameras().len(), k as u32, s.now(), &s.truth()));
+        }
+        let mut time_mode = |mode| -> Result<(f64, f64), RecorderError> {
+            vision.mode = mode;
+            let mut t = Vec::with_capacity(n);
+            for f in &rendered {
+                let t0 = Instant::now();
+                let d = vision
+                    .process(f)
+                    .map_err(|e| RecorderError::Config { path: "vision".into(), reason: e.to_string() })?;
+                t.push(t0.elapsed().as_secs_f64() * 1e3);
+                std::hint::black_box(d);
+            }
+            Ok(median_p99(t))
+        };
+        let (adaptive_median_ms, adaptive_p99_ms) = time_mode(BlobMode::Adaptive)?;
+        let (lookup_median_ms, lookup_p99_ms) = time_mode(BlobMode::LookupTable)?;
+        let copies: Vec<f64> = rendered
+            .iter()
+            .map(|f| {
+                let t0 = Instant::now();
+                std::hint::black_box(f.data.clone());
+                t0.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        let (copy_median_ms, _) = median_p99(copies);
+        let (w, h) = (rendered[0].width_px, rendered[0].height_px);
+        // The baseline reads the same frames from a raw file.
+        let raw = dir.join(format!("wingers-vision-bench-{w}x{h}.rgb"));
+        let bytes: Vec<u8> = rendered.iter().flat_map(|f| f.data.iter().copied()).collect();
+        std::fs::write(&raw, &bytes).map_err(|e| RecorderError::io(&raw.display().to_string(), "write", e))?;
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/bench/opencv_baseline.py");
+        let run =
+            std::process::Command::new(python).arg(script).arg(&raw).arg(w.to_string()).arg(h.to_string()).output();
+        std::fs::remove_file(&raw).ok();
+        let (opencv_median_ms, opencv_note) = match run {
+            Ok(o) if o.status.success() => {
+                let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+                (v["median_ms"].as_f64(), None)
+            }
+            Ok(o) => (
+                None,
+                Some(format!(
+                    "{python} {script} failed: {}",
+                    String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
+                )),
+            ),
+            Err(e) => (None, Some(format!("cannot run {python}: {e}"))),
+        };
+        out.push(VisionTiming {
+            size_px: (w, h),
+            frames: n,
+            adaptive_median_ms,
+            adaptive_p99_ms,
+            lookup_median_ms,
+            lookup_p99_ms,
+            copy_median_ms,
+            opencv_median_ms,
+            opencv_note,
+        });
+    }
+    Ok(out)
+}
