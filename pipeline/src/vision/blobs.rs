@@ -169,13 +169,17 @@ pub struct HsvLut {
     table: Vec<[u8; 4]>,
     /// cos and sin of each hue byte, for circular means.
     hue_vec: [[f32; 2]; 256],
-    /// The labels alone (a quarter of the size), for the seed scan over every pixel.
+    /// The labels alone (a quarter of the size), for the seed scan over every
+    /// pixel; background labels are stored as `NO_LABEL` here.
     labels: Vec<LabelId>,
+    /// Per label id: whether it is a background colour.
+    background: [bool; 256],
 }
 
 impl HsvLut {
-    /// Builds the table from the calibration's RGB table.
-    pub fn build(lut: &RgbLut) -> HsvLut {
+    /// Builds the table from the calibration (the lookup table is its RGB table, for the same cells).
+    pub fn build(_lut: &RgbLut, table: &HsvTable) -> HsvLut {
+        let labels_table = table;
         let mut table = vec![[0u8; 4]; 1 << 18];
         for r in 0..64usize {
             for g in 0..64usize {
@@ -183,7 +187,7 @@ impl HsvLut {
                     let c = |q: usize| ((q << 2) + 2) as u8;
                     let (h, s, v) = rgb_to_hsv(c(r), c(g), c(b));
                     table[(r << 12) | (g << 6) | b] = [
-                        lut.get(c(r), c(g), c(b)),
+                        labels_table.classify(c(r), c(g), c(b)),
                         (h / 360.0 * 256.0).min(255.0) as u8,
                         (s * 255.0) as u8,
                         (v * 255.0) as u8,
@@ -191,12 +195,14 @@ impl HsvLut {
                 }
             }
         }
+        let lut_table = table;
         let hue_vec = std::array::from_fn(|k| {
             let a = k as f64 / 256.0 * std::f64::consts::TAU;
             [libm::cos(a) as f32, libm::sin(a) as f32]
         });
-        let labels = table.iter().map(|e| e[0]).collect();
-        HsvLut { table, hue_vec, labels }
+        let background: [bool; 256] = std::array::from_fn(|i| labels_table.is_background(i as LabelId));
+        let labels = lut_table.iter().map(|e| if background[usize::from(e[0])] { NO_LABEL } else { e[0] }).collect();
+        HsvLut { table: lut_table, hue_vec, labels, background }
     }
 
     #[inline]
@@ -271,7 +277,7 @@ pub fn adaptive_blobs(
                     return;
                 }
                 let q = hsv_lut.get(&rgb[j * 3..j * 3 + 3]);
-                if q[2] < min_sat {
+                if q[2] < min_sat || hsv_lut.background[usize::from(q[0])] {
                     return;
                 }
                 let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
@@ -329,7 +335,7 @@ mod tests {
         let table = ColourCalibration::ssl_default().table().unwrap();
         let lut = RgbLut::build(&table);
         let nearest = NearestRegionTable::build(&table);
-        let hsv = HsvLut::build(&lut);
+        let hsv = HsvLut::build(&lut, &table);
         Tables { table, lut, nearest, hsv }
     }
 

@@ -34,6 +34,10 @@ pub struct ColourLabel {
     pub name: String,
     /// How tools draw it, RGB.
     pub display_rgb: [u8; 3],
+    /// A colour of the field itself (carpet, lines, robot tops), which never
+    /// starts a blob and which a growing blob never takes in.
+    #[serde(default)]
+    pub background: bool,
 }
 
 /// A cell of the HSV table.
@@ -128,6 +132,11 @@ impl HsvTable {
         self.labels.iter().position(|l| l.name == name).and_then(|i| LabelId::try_from(i + 1).ok())
     }
 
+    /// Whether a label id names a background colour.
+    pub fn is_background(&self, id: LabelId) -> bool {
+        usize::from(id).checked_sub(1).and_then(|i| self.labels.get(i)).is_some_and(|l| l.background)
+    }
+
     /// The name of a label id.
     pub fn label_name(&self, id: LabelId) -> Option<&str> {
         usize::from(id).checked_sub(1).and_then(|i| self.labels.get(i)).map(|l| l.name.as_str())
@@ -201,6 +210,7 @@ pub struct RgbLut {
 
 impl RgbLut {
     /// Classifies the centre colour of every 6-bit RGB cell through `hsv`.
+    /// Background colours map to `NO_LABEL`: they are never segmented into blobs.
     pub fn build(hsv: &HsvTable) -> RgbLut {
         let n = 1usize << RGB_BITS;
         let centre = |q: usize| ((q << (8 - RGB_BITS)) + (1 << (7 - RGB_BITS))) as u8;
@@ -208,7 +218,9 @@ impl RgbLut {
         for r in 0..n {
             for g in 0..n {
                 for b in 0..n {
-                    table[(r << (2 * RGB_BITS)) | (g << RGB_BITS) | b] = hsv.classify(centre(r), centre(g), centre(b));
+                    let label = hsv.classify(centre(r), centre(g), centre(b));
+                    table[(r << (2 * RGB_BITS)) | (g << RGB_BITS) | b] =
+                        if hsv.is_background(label) { NO_LABEL } else { label };
                 }
             }
         }
@@ -380,7 +392,10 @@ mod tests {
     use proptest::prelude::*;
 
     fn labels() -> Vec<ColourLabel> {
-        ["orange", "blue", "pink"].iter().map(|n| ColourLabel { name: (*n).into(), display_rgb: [0, 0, 0] }).collect()
+        ["orange", "blue", "pink"]
+            .iter()
+            .map(|n| ColourLabel { name: (*n).into(), display_rgb: [0, 0, 0], background: false })
+            .collect()
     }
 
     fn table() -> HsvTable {
@@ -532,7 +547,8 @@ impl ColourCalibration {
     /// orange, the team blue and yellow, the marker pink and green, drawn as
     /// generous boxes. A person refines it with `wingers calibrate`.
     pub fn ssl_default() -> ColourCalibration {
-        let label = |name: &str, rgb: [u8; 3]| ColourLabel { name: name.into(), display_rgb: rgb };
+        let label = |name: &str, rgb: [u8; 3]| ColourLabel { name: name.into(), display_rgb: rgb, background: false };
+        let ground = |name: &str, rgb: [u8; 3]| ColourLabel { name: name.into(), display_rgb: rgb, background: true };
         let region =
             |name: &str, sat: [u8; 2], hue: [u8; 2], value: [u8; 2]| HsvRegion { label: name.into(), sat, hue, value };
         ColourCalibration {
@@ -543,6 +559,9 @@ impl ColourCalibration {
                 label("yellow", [255, 230, 0]),
                 label("pink", [255, 60, 170]),
                 label("green", [60, 230, 60]),
+                ground("field_green", [40, 110, 50]),
+                ground("white", [235, 235, 235]),
+                ground("black", [20, 20, 20]),
             ],
             regions: vec![
                 region("orange", [9, 15], [1, 6], [38, 63]),

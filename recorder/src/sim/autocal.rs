@@ -87,8 +87,8 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
                     votes.vote(&frame, p, preset.ball.radius_mm * px_per_mm * 0.5, 0);
                 }
                 // A coarse grid of the empty field: carpet and lines.
-                for gy in (8..frame.height_px).step_by(24) {
-                    for gx in (8..frame.width_px).step_by(24) {
+                for gy in (3..frame.height_px).step_by(6) {
+                    for gx in (3..frame.width_px).step_by(6) {
                         votes.vote(&frame, (f64::from(gx), f64::from(gy)), 0.5, 5);
                     }
                 }
@@ -97,12 +97,44 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
     }
     let mut cal = ColourCalibration::ssl_default();
     cal.regions.clear();
+    let mut drawn: BTreeMap<HsvCell, usize> = BTreeMap::new();
     for (cell, counts) in &votes.cells {
         let (best, &n) =
             counts[..5].iter().enumerate().max_by_key(|(i, n)| (**n, std::cmp::Reverse(*i))).unwrap_or((0, &0));
         // A colour's cell, unless the background fills it about as often.
-        if n >= 3 && n > 2 * counts[5] {
-            cal.cells.push((*cell, LABELS[best].to_owned()));
+        if n >= 3 && n > 4 * counts[5] {
+            drawn.insert(*cell, best);
+        }
+    }
+    // Fill the gaps between drawn cells of one colour (one bin in hue and value),
+    // where the background never showed, so a blob's average colour lands on its label.
+    let background = |c: &HsvCell| votes.cells.get(c).is_some_and(|v| v[5] > 0);
+    let mut grown = drawn.clone();
+    for (cell, &label) in &drawn {
+        for (dh, dv) in [(-1i16, 0i16), (1, 0), (0, -1), (0, 1)] {
+            let hue = (i16::from(cell.hue) + dh).rem_euclid(64) as u8;
+            let value = i16::from(cell.value) + dv;
+            if !(0..64).contains(&value) {
+                continue;
+            }
+            let next = HsvCell { hue, sat: cell.sat, value: value as u8 };
+            if !drawn.contains_key(&next) && !background(&next) {
+                grown.entry(next).or_insert(label);
+            }
+        }
+    }
+    cal.cells = grown.into_iter().map(|(cell, label)| (cell, LABELS[label].to_owned())).collect();
+    // Cells the background fills, and no colour claims, are the field's own:
+    // greyish ones the lines (white) or the robot tops (black), the rest carpet.
+    for (cell, counts) in &votes.cells {
+        if counts[5] >= 3 && !drawn.contains_key(cell) && counts[5] > 2 * counts[..5].iter().max().copied().unwrap_or(0)
+        {
+            let name = match (cell.sat, cell.value) {
+                (0..=3, 40..) => "white",
+                (0..=3, _) => "black",
+                _ => "field_green",
+            };
+            cal.cells.push((*cell, name.to_owned()));
         }
     }
     cal
