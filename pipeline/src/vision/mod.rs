@@ -7,11 +7,13 @@
 //! seed's optimistically expanding way.
 
 mod blobs;
+mod calibrate;
 mod colour;
 mod patterns;
 mod pipeline;
 
 pub use blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs};
+pub use calibrate::{Calibration, tsai_coplanar};
 pub use colour::{
     ColourCalibration, ColourLabel, HsvCell, HsvRegion, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut,
     rgb_to_hsv,
