@@ -11,6 +11,7 @@ mod calibrate;
 mod colour;
 mod patterns;
 mod pipeline;
+mod ssl_vision;
 
 pub use blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs};
 pub use calibrate::{Calibration, tsai_coplanar};
@@ -20,3 +21,4 @@ pub use colour::{
 };
 pub use patterns::{MatchLimits, PatternLabels, match_patterns};
 pub use pipeline::{BlobMode, Vision};
+pub use ssl_vision::{SslVisionCamera, from_ssl_vision, to_ssl_vision};
