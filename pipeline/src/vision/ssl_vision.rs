@@ -218,10 +218,10 @@ mod tests {
         let mut seen: f64 = 0.0;
         for k in 0..=40 {
             let x = f64::from(k) * 60.0;
-            if let (Some(a), Some(b)) = (cam.project([x, x * 0.75, 0.0]), back.project([x, x * 0.75, 0.0])) {
-                if cam.in_image(a) {
-                    seen = seen.max((a.0 - b.0).hypot(a.1 - b.1));
-                }
+            if let (Some(a), Some(b)) = (cam.project([x, x * 0.75, 0.0]), back.project([x, x * 0.75, 0.0]))
+                && cam.in_image(a)
+            {
+                seen = seen.max((a.0 - b.0).hypot(a.1 - b.1));
             }
         }
         assert!(seen <= 2.0 * gap + 0.05, "projection gap {seen:.3} px, reported {gap:.3} px");
