@@ -109,6 +109,18 @@ enum SimCommand {
 
 #[derive(Subcommand)]
 enum EvalCommand {
+    /// Camera calibration from rendered frames of dots, against the true (knocked-off) camera.
+    Calibration {
+        /// Field preset.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// Seed of the knock.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Vision against ground truth: rendered frames per lighting scenario, both blob finders.
     Vision {
         /// Field preset.
@@ -671,6 +683,32 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         f.median_position_error_mm,
                         f.p95_position_error_mm,
                         f.median_heading_error_deg
+                    );
+                }
+            }
+        }
+        Command::Eval(EvalCommand::Calibration { preset, seed, json }) => {
+            let preset = recorder::sim::Preset::load(&preset)?;
+            let figures = recorder::sim::eval::calibration(&preset, seed)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&figures)?);
+            } else {
+                println!(
+                    "camera calibration from rendered dot frames ({} preset, Tsai, dots on the carpet and on 150 mm boxes):",
+                    preset.name
+                );
+                for f in &figures {
+                    println!(
+                        "  camera {}: {} of {} dots used ({} found); reprojection rms {:.3} px, max {:.3} px; field error median {:.2} mm, max {:.2} mm (at robot height max {:.2} mm)",
+                        f.camera_id,
+                        f.dots_used,
+                        f.dots_placed,
+                        f.dots_found,
+                        f.rms_reprojection_px,
+                        f.max_reprojection_px,
+                        f.median_field_error_mm,
+                        f.max_field_error_mm,
+                        f.max_field_error_at_robot_height_mm
                     );
                 }
             }

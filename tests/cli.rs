@@ -241,3 +241,13 @@ fn eval_vision_reports_every_figure_per_finder() {
     }
     assert!(fails(&["eval", "vision", "--scenario", "disco"]).contains("lights-off"));
 }
+
+#[test]
+fn eval_calibration_finds_the_knocked_cameras() {
+    let out: serde_json::Value = serde_json::from_str(&ok(&["eval", "calibration", "--json"])).unwrap();
+    for cam in out.as_array().unwrap() {
+        assert!(cam["rms_reprojection_px"].as_f64().unwrap() < 0.5, "{cam}");
+        assert!(cam["max_field_error_mm"].as_f64().unwrap() < 2.0, "{cam}");
+        assert!(cam["max_field_error_at_robot_height_mm"].as_f64().unwrap() < 2.0, "{cam}");
+    }
+}

@@ -31,27 +31,48 @@ pub struct Calibration {
 /// the carpet (x, y in millimetres, z = 0) and the pixels showing them. The
 /// principal point is taken at the image centre. Needs at least 8 points
 /// spread over the image, not all on one line.
+///
+/// A camera looking straight down at one plane cannot tell its focal length
+/// from its height (only their ratio shows), so a point off the carpet is
+/// placed wrongly; [`tsai_two_heights`] adds raised points that settle it.
 pub fn tsai_coplanar(
     camera_id: u8,
-    (width_px, height_px): (u32, u32),
+    size_px: (u32, u32),
     field_mm: &[[f64; 2]],
     image_px: &[(f64, f64)],
 ) -> Result<Calibration, String> {
+    let points: Vec<[f64; 3]> = field_mm.iter().map(|p| [p[0], p[1], 0.0]).collect();
+    tsai_two_heights(camera_id, size_px, &points, image_px)
+}
+
+/// Tsai's method with points at more than one height: the radial alignment
+/// on the points at z = 0 (at least 8), then focal length and height from
+/// every point, then the joint refinement over every point.
+pub fn tsai_two_heights(
+    camera_id: u8,
+    (width_px, height_px): (u32, u32),
+    points_mm: &[[f64; 3]],
+    image_px: &[(f64, f64)],
+) -> Result<Calibration, String> {
+    if points_mm.len() != image_px.len() {
+        return Err(format!("{} field points but {} image points", points_mm.len(), image_px.len()));
+    }
+    let all: Vec<([f64; 3], (f64, f64))> = points_mm.iter().copied().zip(image_px.iter().copied()).collect();
+    let ground: Vec<([f64; 3], (f64, f64))> = all.iter().copied().filter(|(p, _)| p[2] == 0.0).collect();
+    let field_mm: Vec<[f64; 2]> = ground.iter().map(|(p, _)| [p[0], p[1]]).collect();
+    let image_px: Vec<(f64, f64)> = ground.iter().map(|(_, q)| *q).collect();
     let n = field_mm.len();
-    if n != image_px.len() {
-        return Err(format!("{} field points but {} image points", n, image_px.len()));
-    }
     if n < 8 {
-        return Err(format!("{n} points: Tsai's method needs at least 8 here"));
+        return Err(format!("{n} points on the carpet: Tsai's method needs at least 8 here"));
     }
-    if field_mm.iter().flatten().chain(image_px.iter().flat_map(|p| [&p.0, &p.1])).any(|v| !v.is_finite()) {
+    if points_mm.iter().flatten().chain(all.iter().flat_map(|(_, q)| [&q.0, &q.1])).any(|v| !v.is_finite()) {
         return Err("a point is NaN or infinite".into());
     }
     let (cx, cy) = (f64::from(width_px) / 2.0, f64::from(height_px) / 2.0);
     // 1. Radial alignment: [Yd xw, Yd yw, Yd, −Xd xw, −Xd yw] · (r1, r2, Tx, r4, r5) / Ty = Xd.
     let mut a = DMatrix::<f64>::zeros(n, 5);
     let mut b = DVector::<f64>::zeros(n);
-    for (i, (p, q)) in field_mm.iter().zip(image_px).enumerate() {
+    for (i, (p, q)) in field_mm.iter().zip(&image_px).enumerate() {
         let (xd, yd) = (q.0 - cx, q.1 - cy);
         a.set_row(i, &nalgebra::RowDVector::from_row_slice(&[yd * p[0], yd * p[1], yd, -xd * p[0], -xd * p[1]]));
         b[i] = xd;
@@ -66,54 +87,54 @@ pub fn tsai_coplanar(
     } else {
         1.0 / sr
     };
-    let mut ty = ty2.sqrt();
-    // 3. Its sign: the point furthest from the centre must come out on its own side.
-    let far = (0..n).max_by(|&i, &j| {
-        let d = |k: usize| (image_px[k].0 - cx).hypot(image_px[k].1 - cy);
-        d(i).total_cmp(&d(j))
-    });
-    let far = far.ok_or("no points")?;
-    let x = (a1 * field_mm[far][0] + a2 * field_mm[far][1] + a3) * ty;
-    let y = (a4 * field_mm[far][0] + a5 * field_mm[far][1]) * ty + ty;
-    if x.signum() != (image_px[far].0 - cx).signum() || y.signum() != (image_px[far].1 - cy).signum() {
-        ty = -ty;
-    }
-    let (r1, r2, tx, r4, r5) = (a1 * ty, a2 * ty, a3 * ty, a4 * ty, a5 * ty);
-    // 4. The rest of the rotation; the sign of r3 is settled by the focal length below.
-    let mut r3 = (1.0 - r1 * r1 - r2 * r2).max(0.0).sqrt();
-    let mut r6 = -(r1 * r4 + r2 * r5).signum() * (1.0 - r4 * r4 - r5 * r5).max(0.0).sqrt();
-    let rows = |r3: f64, r6: f64| {
-        let u = Vector3::new(r1, r2, r3);
-        let v = Vector3::new(r4, r5, r6);
-        let w = u.cross(&v);
-        Matrix3::from_rows(&[u.transpose(), v.transpose(), w.transpose()])
-    };
-    let mut rot = rows(r3, r6);
-    // 5. f and Tz, linear, without distortion.
-    let solve_f_tz = |rot: &Matrix3<f64>| -> Option<(f64, f64)> {
-        let mut m = DMatrix::<f64>::zeros(n, 2);
-        let mut rhs = DVector::<f64>::zeros(n);
-        for (i, (p, q)) in field_mm.iter().zip(image_px).enumerate() {
-            let yi = rot[(1, 0)] * p[0] + rot[(1, 1)] * p[1] + ty;
-            let wi = rot[(2, 0)] * p[0] + rot[(2, 1)] * p[1];
-            let yd = q.1 - cy;
-            m[(i, 0)] = yi;
-            m[(i, 1)] = -yd;
-            rhs[i] = wi * yd;
+    // 3–5. The signs Tsai's closed form leaves open (of Ty, and of the third
+    // column of the rotation) are settled by trying each: the candidate with a
+    // positive focal length and height that reprojects best is kept.
+    let ty_abs = ty2.sqrt();
+    let mut best: Option<(f64, Matrix3<f64>, f64, f64, f64, f64)> = None;
+    for ty in [ty_abs, -ty_abs] {
+        let (r1, r2, tx, r4, r5) = (a1 * ty, a2 * ty, a3 * ty, a4 * ty, a5 * ty);
+        let c3 = (1.0 - r1 * r1 - r2 * r2).max(0.0).sqrt();
+        let c6 = (1.0 - r4 * r4 - r5 * r5).max(0.0).sqrt();
+        for (r3, r6) in [(c3, c6), (c3, -c6), (-c3, c6), (-c3, -c6)] {
+            let u = Vector3::new(r1, r2, r3);
+            let v = Vector3::new(r4, r5, r6);
+            let rot = Matrix3::from_rows(&[u.transpose(), v.transpose(), u.cross(&v).transpose()]);
+            // f and Tz, linear, without distortion; raised points enter with the
+            // rotation's third column, and they are what separates f from Tz.
+            let mut m = DMatrix::<f64>::zeros(all.len(), 2);
+            let mut rhs = DVector::<f64>::zeros(all.len());
+            for (i, (p, q)) in all.iter().enumerate() {
+                let yi = rot[(1, 0)] * p[0] + rot[(1, 1)] * p[1] + rot[(1, 2)] * p[2] + ty;
+                let wi = rot[(2, 0)] * p[0] + rot[(2, 1)] * p[1] + rot[(2, 2)] * p[2];
+                let yd = q.1 - cy;
+                m[(i, 0)] = yi;
+                m[(i, 1)] = -yd;
+                rhs[i] = wi * yd;
+            }
+            let Ok(sol) = m.svd(true, true).solve(&rhs, 1e-12) else { continue };
+            let (f, tz) = (sol[0], sol[1]);
+            if !(f.is_finite() && f > 0.0 && tz.is_finite() && tz > 0.0) {
+                continue;
+            }
+            let mut err = 0.0;
+            let mut ok = true;
+            for (p, q) in &all {
+                let c = rot * Vector3::new(p[0], p[1], p[2]) + Vector3::new(tx, ty, tz);
+                if c[2] <= 0.0 {
+                    ok = false;
+                    break;
+                }
+                err += (cx + f * c[0] / c[2] - q.0).powi(2) + (cy + f * c[1] / c[2] - q.1).powi(2);
+            }
+            if ok && best.as_ref().is_none_or(|b| err < b.0) {
+                best = Some((err, rot, tx, ty, tz, f));
+            }
         }
-        let s = m.svd(true, true).solve(&rhs, 1e-12).ok()?;
-        Some((s[0], s[1]))
-    };
-    let (mut f, mut tz) = solve_f_tz(&rot).ok_or("focal length and height: singular")?;
-    if f < 0.0 {
-        r3 = -r3;
-        r6 = -r6;
-        rot = rows(r3, r6);
-        (f, tz) = solve_f_tz(&rot).ok_or("focal length and height: singular")?;
     }
-    if !(f.is_finite() && f > 0.0 && tz.is_finite()) {
-        return Err(format!("no plausible focal length ({f:.1} px): are the points spread over the image?"));
-    }
+    let (_, rot, tx, ty, tz, f) = best.ok_or(
+        "no plausible first estimate (focal length and height both positive): are the points spread over the image?",
+    )?;
     // Re-orthonormalise the rotation before refining.
     let rot = Rotation3::from_matrix_eps(&rot, 1e-12, 100, Rotation3::identity());
     let translation = Vector3::new(tx, ty, tz);
@@ -144,9 +165,9 @@ pub fn tsai_coplanar(
         }
     };
     let residuals = |m: &CameraModel| -> Option<DVector<f64>> {
-        let mut r = DVector::zeros(2 * n);
-        for (i, (p, q)) in field_mm.iter().zip(image_px).enumerate() {
-            let (u, v) = m.project([p[0], p[1], 0.0])?;
+        let mut r = DVector::zeros(2 * all.len());
+        for (i, (p, q)) in all.iter().enumerate() {
+            let (u, v) = m.project(*p)?;
             r[2 * i] = u - q.0;
             r[2 * i + 1] = v - q.1;
         }
@@ -162,7 +183,7 @@ pub fn tsai_coplanar(
     for _ in 0..200 {
         // Numeric Jacobian, steps scaled to each parameter.
         let steps = [1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3, 1e-3, 1e-7];
-        let mut jac = DMatrix::<f64>::zeros(2 * n, 8);
+        let mut jac = DMatrix::<f64>::zeros(2 * all.len(), 8);
         for (c, h) in steps.iter().enumerate() {
             let mut d = DVector::zeros(8);
             d[c] = *h;
@@ -197,10 +218,77 @@ pub fn tsai_coplanar(
         }
     }
     let model = model_of(&rot, &t, f, k);
-    let errors: Vec<f64> = (0..n).map(|i| current[2 * i].hypot(current[2 * i + 1])).collect();
-    let rms_px = (errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
+    let count = all.len();
+    let errors: Vec<f64> = (0..count).map(|i| current[2 * i].hypot(current[2 * i + 1])).collect();
+    let rms_px = (errors.iter().map(|e| e * e).sum::<f64>() / count as f64).sqrt();
     let max_px = errors.iter().copied().fold(0.0, f64::max);
-    Ok(Calibration { model, rms_px, max_px, points: n })
+    Ok(Calibration { model, rms_px, max_px, points: count })
+}
+
+/// Centres of the calibration dots in an RGB frame: white discs on black
+/// squares laid on the field. White pixels are grouped 4-connected; each
+/// group's centre is weighted by how far above the threshold its pixels are,
+/// which puts it within a fraction of a pixel where edges are anti-aliased.
+/// Only round groups count (bounding box near square and about π/4 full),
+/// of `min_area_px` to `max_area_px` pixels, so field lines are not taken
+/// for dots. Sorted by y, then x.
+pub fn find_calibration_dots(rgb: &[u8], width_px: usize, min_area_px: usize, max_area_px: usize) -> Vec<(f64, f64)> {
+    if width_px == 0 {
+        return Vec::new();
+    }
+    let height = rgb.len() / (3 * width_px);
+    let threshold = 150.0f64;
+    let weight = |i: usize| {
+        let m = f64::from(rgb[i * 3].min(rgb[i * 3 + 1]).min(rgb[i * 3 + 2]));
+        (m - threshold).max(0.0)
+    };
+    let mut seen = vec![false; width_px * height];
+    let mut dots = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..width_px * height {
+        if seen[start] || weight(start) <= 0.0 {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let (mut sw, mut sx, mut sy, mut count) = (0.0, 0.0, 0.0, 0usize);
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        while let Some(i) = stack.pop() {
+            let w = weight(i);
+            let (x, y) = (i % width_px, i / width_px);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            sw += w;
+            sx += w * (x as f64 + 0.5);
+            sy += w * (y as f64 + 0.5);
+            count += 1;
+            let mut push = |j: usize| {
+                if !seen[j] && weight(j) > 0.0 {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if x > 0 {
+                push(i - 1);
+            }
+            if x + 1 < width_px {
+                push(i + 1);
+            }
+            if y > 0 {
+                push(i - width_px);
+            }
+            if y + 1 < height {
+                push(i + width_px);
+            }
+        }
+        let (bw, bh) = ((x1 - x0 + 1) as f64, (y1 - y0 + 1) as f64);
+        let fill = count as f64 / (bw * bh);
+        let round = (0.7..=1.4).contains(&(bw / bh)) && (0.55..=0.95).contains(&fill);
+        if (min_area_px..=max_area_px).contains(&count) && round && sw > 0.0 {
+            dots.push((sx / sw, sy / sw));
+        }
+    }
+    dots.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.total_cmp(&b.0)));
+    dots
 }
 
 #[cfg(test)]
@@ -262,6 +350,29 @@ mod tests {
             worst = worst.max((a[0] - b[0]).hypot(a[1] - b[1]));
         }
         assert!(worst < 2.0, "field error up to {worst:.2} mm");
+    }
+
+    #[test]
+    fn a_camera_looking_straight_down_needs_raised_points() {
+        let cam = CameraModel::looking_down(1, [-2250.0, 1500.0, 4000.0], 0.0, (640, 480), 512.0, -0.12);
+        let (mut points, mut image) = (Vec::new(), Vec::new());
+        for i in -20..20 {
+            for j in -20..20 {
+                for z in [0.0, 150.0] {
+                    let p = [350.0 * f64::from(i) + z, 350.0 * f64::from(j) + z, z];
+                    if let Some(px) =
+                        cam.project(p).filter(|px| px.0 > 25.0 && px.1 > 25.0 && px.0 < 615.0 && px.1 < 455.0)
+                    {
+                        points.push(p);
+                        image.push(px);
+                    }
+                }
+            }
+        }
+        let cal = tsai_two_heights(1, (640, 480), &points, &image).unwrap();
+        assert!(cal.rms_px < 1e-3, "{cal:?}");
+        assert!((cal.model.position_mm[2] - 4000.0).abs() < 1.0, "{:?}", cal.model.position_mm);
+        assert!((cal.model.focal_px - 512.0).abs() < 0.2);
     }
 
     #[test]

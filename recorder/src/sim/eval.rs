@@ -410,3 +410,171 @@ pub fn vision_bench(
     }
     Ok(out)
 }
+
+/// How well one camera calibrates from a rendered frame of dots.
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationFigures {
+    /// Camera id.
+    pub camera_id: u8,
+    /// Dots in view.
+    pub dots_placed: usize,
+    /// Dots found in the frame.
+    pub dots_found: usize,
+    /// Dots matched to their field position and used.
+    pub dots_used: usize,
+    /// Root-mean-square reprojection error, pixels.
+    pub rms_reprojection_px: f64,
+    /// Largest reprojection error, pixels.
+    pub max_reprojection_px: f64,
+    /// Median distance on the carpet between where the true and the
+    /// calibrated camera put a pixel, millimetres.
+    pub median_field_error_mm: f64,
+    /// The largest such distance over the image, millimetres.
+    pub max_field_error_mm: f64,
+    /// The same at robot-top height, largest, millimetres.
+    pub max_field_error_at_robot_height_mm: f64,
+}
+
+/// Calibrates every camera of `preset` from a rendered frame of dots on the
+/// carpet and on boxes. The true
+/// camera is the preset's mount knocked off by a seeded few centimetres, a
+/// degree or two and a few per cent of focal length and distortion; the
+/// nominal mount only serves to tell which found dot is which.
+pub fn calibration(preset: &Preset, seed: u64) -> Result<Vec<CalibrationFigures>, RecorderError> {
+    use nalgebra::{Matrix3, Rotation3};
+    use pipeline::vision::{find_calibration_dots, tsai_two_heights};
+    let mut rng = pipeline::SeededRng::new(seed, 0xCA1B);
+    let f = &preset.field;
+    let mut out = Vec::new();
+    for mount in &preset.cameras {
+        let nominal = pipeline::CameraModel::looking_down(
+            mount.camera_id,
+            mount.position_mm,
+            mount.yaw_deg.to_radians(),
+            (mount.width_px, mount.height_px),
+            mount.focal_px,
+            mount.kappa1,
+        );
+        let mut truth = nominal.clone();
+        truth.position_mm = [
+            mount.position_mm[0] + rng.gaussian(40.0),
+            mount.position_mm[1] + rng.gaussian(40.0),
+            mount.position_mm[2] + rng.gaussian(60.0),
+        ];
+        let knock = Rotation3::from_euler_angles(rng.gaussian(0.015), rng.gaussian(0.015), rng.gaussian(0.025));
+        let r = Matrix3::from_row_slice(&nominal.camera_from_field_rotation) * knock.matrix();
+        truth.camera_from_field_rotation =
+            [r[(0, 0)], r[(0, 1)], r[(0, 2)], r[(1, 0)], r[(1, 1)], r[(1, 2)], r[(2, 0)], r[(2, 1)], r[(2, 2)]];
+        truth.focal_px *= 1.0 + rng.gaussian(0.02);
+        truth.kappa1 += rng.gaussian(0.01);
+        // Dots on a 350 mm grid over everything the camera sees, clear of the
+        // image edge, and every fourth on a box 150 mm high (a camera looking
+        // straight down needs points at two heights to tell focal length from height).
+        let mut dots = Vec::new();
+        let (xr, yr) = (f.half_length_mm() + f.boundary_mm, f.half_width_mm() + f.boundary_mm);
+        let mut x = -xr;
+        while x <= xr {
+            let mut y = -yr;
+            while y <= yr {
+                let cell = ((x + xr) / 350.0).round() as i64 + ((y + yr) / 350.0).round() as i64 * 2;
+                let z = if cell.rem_euclid(4) == 0 { 150.0 } else { 0.0 };
+                if truth.project([x, y, z]).is_some_and(|(u, v)| {
+                    u > 25.0
+                        && v > 25.0
+                        && u < f64::from(truth.width_px) - 25.0
+                        && v < f64::from(truth.height_px) - 25.0
+                }) {
+                    dots.push([x, y, z]);
+                }
+                y += 350.0;
+            }
+            x += 350.0;
+        }
+        let frame = super::render_calibration(preset, &truth, &dots, seed);
+        // A dot's expected image area below the camera, and generous bounds around it.
+        let dot_px = truth.focal_px * super::CALIBRATION_DOT_RADIUS_MM / truth.position_mm[2];
+        let dot_area = std::f64::consts::PI * dot_px * dot_px;
+        let found = find_calibration_dots(
+            &frame.data,
+            frame.width_px as usize,
+            (dot_area * 0.3) as usize,
+            (dot_area * 3.0) as usize,
+        );
+        // Which dot is which: the nominal mount's guess, corrected by an affine
+        // fit to the dots matched so far, matched again within a tighter radius
+        // each round; each found dot is used once.
+        let guesses: Vec<Option<(f64, f64)>> = dots.iter().map(|d| nominal.project(*d)).collect();
+        let mut affine = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+        let (mut field_pts, mut image_pts) = (Vec::new(), Vec::new());
+        for radius_px in [40.0, 15.0, 6.0] {
+            let mut used = vec![false; found.len()];
+            let mut pairs = Vec::new();
+            field_pts.clear();
+            image_pts.clear();
+            for (d, g) in dots.iter().zip(&guesses) {
+                let Some(g) = g else { continue };
+                let at = (affine[0] * g.0 + affine[1] * g.1 + affine[2], affine[3] * g.0 + affine[4] * g.1 + affine[5]);
+                let best = found
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| !used[*i])
+                    .map(|(i, p)| (i, (p.0 - at.0).hypot(p.1 - at.1)))
+                    .filter(|(_, e)| *e < radius_px)
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                if let Some((i, _)) = best {
+                    used[i] = true;
+                    field_pts.push(*d);
+                    image_pts.push(found[i]);
+                    pairs.push((*g, found[i]));
+                }
+            }
+            if pairs.len() >= 6 {
+                // Least squares for found ≈ A · guess + b, one row of A at a time.
+                let m = nalgebra::DMatrix::from_fn(pairs.len(), 3, |i, c| [pairs[i].0.0, pairs[i].0.1, 1.0][c]);
+                let svd = m.svd(true, true);
+                for (row, pick) in [(0usize, 0usize), (1, 1)] {
+                    let rhs = nalgebra::DVector::from_iterator(
+                        pairs.len(),
+                        pairs.iter().map(|p| if pick == 0 { p.1.0 } else { p.1.1 }),
+                    );
+                    if let Ok(sol) = svd.solve(&rhs, 1e-12) {
+                        affine[row * 3] = sol[0];
+                        affine[row * 3 + 1] = sol[1];
+                        affine[row * 3 + 2] = sol[2];
+                    }
+                }
+            }
+        }
+        let cal = tsai_two_heights(truth.camera_id, (truth.width_px, truth.height_px), &field_pts, &image_pts)
+            .map_err(|reason| RecorderError::Config { path: format!("camera {}", truth.camera_id), reason })?;
+        let mut errors = Vec::new();
+        let mut worst_top: f64 = 0.0;
+        for gy in 0..=12 {
+            for gx in 0..=16 {
+                let px = (
+                    f64::from(truth.width_px) * f64::from(gx) / 16.0,
+                    f64::from(truth.height_px) * f64::from(gy) / 12.0,
+                );
+                if let (Some(a), Some(b)) = (truth.unproject(px, 0.0), cal.model.unproject(px, 0.0)) {
+                    errors.push((a[0] - b[0]).hypot(a[1] - b[1]));
+                }
+                if let (Some(a), Some(b)) = (truth.unproject(px, 150.0), cal.model.unproject(px, 150.0)) {
+                    worst_top = worst_top.max((a[0] - b[0]).hypot(a[1] - b[1]));
+                }
+            }
+        }
+        let max_field = errors.iter().copied().fold(0.0, f64::max);
+        out.push(CalibrationFigures {
+            camera_id: truth.camera_id,
+            dots_placed: dots.len(),
+            dots_found: found.len(),
+            dots_used: field_pts.len(),
+            rms_reprojection_px: cal.rms_px,
+            max_reprojection_px: cal.max_px,
+            median_field_error_mm: quantile(&mut errors, 0.5),
+            max_field_error_mm: max_field,
+            max_field_error_at_robot_height_mm: worst_top,
+        });
+    }
+    Ok(out)
+}

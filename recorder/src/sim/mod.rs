@@ -27,7 +27,9 @@ pub use opponent::OpponentStyle;
 pub use physics::{BallBody, MotorCommand, Physics, PhysicsEvent, RobotBody};
 pub use preset::{BUILTIN_PRESETS, BallSpec, CameraMount, Preset, RobotSpec};
 pub use referee::{AutoReferee, PlayState, defended_side};
-pub use render::{LightScenario, Renderer, write_png};
+pub use render::{
+    CALIBRATION_DOT_RADIUS_MM, CALIBRATION_SQUARE_MM, LightScenario, Renderer, render_calibration, write_png,
+};
 
 use crate::LogEntry;
 use pipeline::{BallTruth, CameraModel, Message, RobotTruth, SeededRng, SimTruth, Team, TimeNs};

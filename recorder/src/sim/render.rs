@@ -479,3 +479,57 @@ impl NoiseSource {
         self.table[b]
     }
 }
+
+/// Side of the black square under each calibration dot, millimetres.
+pub const CALIBRATION_SQUARE_MM: f64 = 140.0;
+/// Radius of each white calibration dot, millimetres.
+pub const CALIBRATION_DOT_RADIUS_MM: f64 = 40.0;
+
+/// A calibration frame: the field as `model` sees it, with black squares
+/// bearing white dots at `dots_mm` (x, y and the height of the square: 0 on
+/// the carpet, or the top of a box); 2×2 samples a pixel so the dot edges
+/// are anti-aliased as a real lens blurs them, and sensor noise. Box sides
+/// are not drawn.
+pub fn render_calibration(preset: &Preset, model: &CameraModel, dots_mm: &[[f64; 3]], seed: u64) -> CameraFrame {
+    let (w, h) = (model.width_px as usize, model.height_px as usize);
+    let mut data = vec![0u8; w * h * 3];
+    let mut noise = NoiseSource::new(seed, u64::from(model.camera_id), 2.0);
+    let half = CALIBRATION_SQUARE_MM / 2.0;
+    let r2 = CALIBRATION_DOT_RADIUS_MM * CALIBRATION_DOT_RADIUS_MM;
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = [0.0f32; 3];
+            for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+                let px = (x as f64 + sx, y as f64 + sy);
+                let g = model.unproject(px, 0.0).unwrap_or([1e6, 1e6]);
+                let mut col = field_colour(&preset.field, V2::new(g[0], g[1]));
+                let mut top = f64::NEG_INFINITY;
+                for d in dots_mm {
+                    // The ray at the square's height; the highest square on the ray is seen.
+                    let Some(p) = model.unproject(px, d[2]) else { continue };
+                    let (dx, dy) = (p[0] - d[0], p[1] - d[1]);
+                    if dx.abs() <= half && dy.abs() <= half && d[2] > top {
+                        top = d[2];
+                        col = if dx * dx + dy * dy <= r2 { [240.0, 240.0, 240.0] } else { colour::TOP };
+                    }
+                }
+                for c in 0..3 {
+                    sum[c] += col[c] / 4.0;
+                }
+            }
+            let i = (y * w + x) * 3;
+            for c in 0..3 {
+                data[i + c] = (sum[c] + noise.next()).clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    CameraFrame {
+        camera_id: model.camera_id,
+        frame_seq: 0,
+        capture_ns: TimeNs::ZERO,
+        width_px: model.width_px,
+        height_px: model.height_px,
+        pixel_format: PixelFormat::Rgb8,
+        data,
+    }
+}
