@@ -63,6 +63,17 @@ impl CameraModel {
         }
     }
 
+    /// The rotation from field to camera as a matrix.
+    pub fn rotation(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::from_row_slice(&self.camera_from_field_rotation)
+    }
+
+    /// Sets the rotation from field to camera.
+    pub fn set_rotation(&mut self, r: &nalgebra::Matrix3<f64>) {
+        self.camera_from_field_rotation =
+            [r[(0, 0)], r[(0, 1)], r[(0, 2)], r[(1, 0)], r[(1, 1)], r[(1, 2)], r[(2, 0)], r[(2, 1)], r[(2, 2)]];
+    }
+
     /// Field point to camera frame.
     pub fn camera_from_field(&self, p: [f64; 3]) -> [f64; 3] {
         let d = [p[0] - self.position_mm[0], p[1] - self.position_mm[1], p[2] - self.position_mm[2]];

@@ -10,7 +10,7 @@
 //! radii of the image and says how far apart the two end up, in pixels.
 
 use crate::CameraModel;
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// SSL-Vision's camera calibration message, field for field (millimetres, pixels).
@@ -60,7 +60,7 @@ fn radii(m: (u32, u32, f64)) -> Vec<f64> {
 
 /// Converts a camera, and returns the largest pixel gap the distortion conversion leaves.
 pub fn to_ssl_vision(model: &CameraModel) -> (SslVisionCamera, f64) {
-    let r = Matrix3::from_row_slice(&model.camera_from_field_rotation);
+    let r = model.rotation();
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_eps(&r, 1e-12, 100, Rotation3::identity()));
     let c = Vector3::from_column_slice(&model.position_mm);
     let t = -(r * c);

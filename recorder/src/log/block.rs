@@ -31,7 +31,7 @@ pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block)
     match &block.kind {
         BlockKind::Message => {
             let mut items = Vec::with_capacity(1);
-            push_record(&mut items, 0x05, &record).map_err(|reason| RecorderError::BadRecord {
+            push_record(&mut items, records::op::MESSAGE, &record).map_err(|reason| RecorderError::BadRecord {
                 path: path.to_owned(),
                 offset: block.offset,
                 reason,
@@ -99,9 +99,9 @@ pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block)
 fn push_record(items: &mut Vec<Item>, opcode: u8, body: &[u8]) -> Result<(), String> {
     // Schema, channel and message records matter to readers; indexes and the rest do not.
     match opcode {
-        0x03 => items.push(Item::Schema(Arc::new(records::schema(body)?))),
-        0x04 => items.push(Item::Channel(Arc::new(records::channel(body)?))),
-        0x05 => {
+        records::op::SCHEMA => items.push(Item::Schema(Arc::new(records::schema(body)?))),
+        records::op::CHANNEL => items.push(Item::Channel(Arc::new(records::channel(body)?))),
+        records::op::MESSAGE => {
             let (header, data) = records::message(body)?;
             items.push(Item::Message { header, data: data.to_vec() });
         }

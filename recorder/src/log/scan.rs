@@ -9,24 +9,13 @@ use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
 
-/// The 8 bytes that open and close every MCAP file.
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+pub use super::records::MAGIC;
+use super::records::op;
 
 /// Records (and chunks, uncompressed) longer than this are taken as
 /// corruption, never allocated. wingers chunks are about 1 MiB plus one
 /// message; a 1920x1080 RGB frame is 6.2 MB.
 pub(crate) const MAX_RECORD_BYTES: u64 = 256 << 20;
-
-mod op {
-    pub const HEADER: u8 = 0x01;
-    pub const FOOTER: u8 = 0x02;
-    pub const SCHEMA: u8 = 0x03;
-    pub const CHANNEL: u8 = 0x04;
-    pub const MESSAGE: u8 = 0x05;
-    pub const CHUNK: u8 = 0x06;
-    pub const METADATA: u8 = 0x0c;
-    pub const DATA_END: u8 = 0x0f;
-}
 
 /// A schema as a log defines it.
 #[derive(Debug, Clone, PartialEq, Eq)]

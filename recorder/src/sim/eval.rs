@@ -441,7 +441,7 @@ pub struct CalibrationFigures {
 /// degree or two and a few per cent of focal length and distortion; the
 /// nominal mount only serves to tell which found dot is which.
 pub fn calibration(preset: &Preset, seed: u64) -> Result<Vec<CalibrationFigures>, RecorderError> {
-    use nalgebra::{Matrix3, Rotation3};
+    use nalgebra::Rotation3;
     use pipeline::vision::{find_calibration_dots, tsai_two_heights};
     let mut rng = pipeline::SeededRng::new(seed, 0xCA1B);
     let f = &preset.field;
@@ -462,9 +462,7 @@ pub fn calibration(preset: &Preset, seed: u64) -> Result<Vec<CalibrationFigures>
             mount.position_mm[2] + rng.gaussian(60.0),
         ];
         let knock = Rotation3::from_euler_angles(rng.gaussian(0.015), rng.gaussian(0.015), rng.gaussian(0.025));
-        let r = Matrix3::from_row_slice(&nominal.camera_from_field_rotation) * knock.matrix();
-        truth.camera_from_field_rotation =
-            [r[(0, 0)], r[(0, 1)], r[(0, 2)], r[(1, 0)], r[(1, 1)], r[(1, 2)], r[(2, 0)], r[(2, 1)], r[(2, 2)]];
+        truth.set_rotation(&(nominal.rotation() * knock.matrix()));
         truth.focal_px *= 1.0 + rng.gaussian(0.02);
         truth.kappa1 += rng.gaussian(0.01);
         // Dots on a 350 mm grid over everything the camera sees, clear of the
