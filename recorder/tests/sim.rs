@@ -356,6 +356,26 @@ mod vision_on_rendered_frames {
     }
 
     #[test]
+    fn cameras_in_parallel_give_what_one_at_a_time_gives() {
+        let preset = Preset::load("div-b").unwrap();
+        let mut s = Simulation::new(SimConfig::new(preset.clone(), 3));
+        let mut sink = Vec::new();
+        s.run_until(TimeNs::from_secs(4), &mut sink);
+        let truth = s.truth();
+        let renderer = Renderer::new(&preset, s.cameras(), LightScenario::Shadows, 3);
+        let frames: Vec<pipeline::CameraFrame> = (0..4).map(|c| renderer.render(c, 0, s.now(), &truth)).collect();
+        let refs: Vec<&pipeline::CameraFrame> = frames.iter().collect();
+        let vision =
+            Vision::new(&ColourCalibration::ssl_default(), s.cameras().to_vec(), PatternLayout::standard()).unwrap();
+        let parallel: Vec<_> = vision.process_all(&refs).into_iter().map(|r| r.unwrap()).collect();
+        let one_by_one: Vec<_> = frames.iter().map(|f| vision.process(f).unwrap()).collect();
+        assert_eq!(parallel, one_by_one);
+        let two_threads = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let again: Vec<_> = two_threads.install(|| vision.process_all(&refs)).into_iter().map(|r| r.unwrap()).collect();
+        assert_eq!(again, one_by_one);
+    }
+
+    #[test]
     fn frames_vision_cannot_read_are_errors() {
         let preset = Preset::load("small-2005").unwrap();
         let s = Simulation::new(SimConfig::new(preset, 5));

@@ -58,6 +58,14 @@ impl Vision {
         })
     }
 
+    /// Detections of several frames (one per camera, say), processed in
+    /// parallel. Each frame is independent of the others and the results come
+    /// back in the order of `frames`, so the thread count never changes them.
+    pub fn process_all(&self, frames: &[&CameraFrame]) -> Vec<Result<Detections, PipelineError>> {
+        use rayon::prelude::*;
+        frames.par_iter().map(|f| self.process(f)).collect()
+    }
+
     /// Blobs, robots and balls of one frame.
     pub fn process(&self, frame: &CameraFrame) -> Result<Detections, PipelineError> {
         frame.validate()?;
