@@ -70,8 +70,12 @@ impl CameraModel {
 
     /// Sets the rotation from field to camera.
     pub fn set_rotation(&mut self, r: &nalgebra::Matrix3<f64>) {
-        self.camera_from_field_rotation =
-            [r[(0, 0)], r[(0, 1)], r[(0, 2)], r[(1, 0)], r[(1, 1)], r[(1, 2)], r[(2, 0)], r[(2, 1)], r[(2, 2)]];
+        self.camera_from_field_rotation = CameraModel::rotation_rows(r);
+    }
+
+    /// A rotation matrix as the row-major array this model stores.
+    pub fn rotation_rows(r: &nalgebra::Matrix3<f64>) -> [f64; 9] {
+        [r[(0, 0)], r[(0, 1)], r[(0, 2)], r[(1, 0)], r[(1, 1)], r[(1, 2)], r[(2, 0)], r[(2, 1)], r[(2, 2)]]
     }
 
     /// Field point to camera frame.

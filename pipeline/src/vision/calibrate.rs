@@ -150,17 +150,7 @@ pub fn tsai_two_heights(
             principal_x_px: cx,
             principal_y_px: cy,
             kappa1: k,
-            camera_from_field_rotation: [
-                r[(0, 0)],
-                r[(0, 1)],
-                r[(0, 2)],
-                r[(1, 0)],
-                r[(1, 1)],
-                r[(1, 2)],
-                r[(2, 0)],
-                r[(2, 1)],
-                r[(2, 2)],
-            ],
+            camera_from_field_rotation: CameraModel::rotation_rows(r),
             position_mm: [c[0], c[1], c[2]],
         }
     };

@@ -161,17 +161,7 @@ pub fn from_ssl_vision(cam: &SslVisionCamera) -> Result<(CameraModel, f64), Stri
         principal_x_px: cam.principal_point_x,
         principal_y_px: cam.principal_point_y,
         kappa1,
-        camera_from_field_rotation: [
-            r[(0, 0)],
-            r[(0, 1)],
-            r[(0, 2)],
-            r[(1, 0)],
-            r[(1, 1)],
-            r[(1, 2)],
-            r[(2, 0)],
-            r[(2, 1)],
-            r[(2, 2)],
-        ],
+        camera_from_field_rotation: CameraModel::rotation_rows(&r),
         position_mm: [c[0], c[1], c[2]],
     };
     Ok((model, gap))
