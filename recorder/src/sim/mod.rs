@@ -227,9 +227,31 @@ impl Simulation {
                 z_mm: p.ball_spec.radius_mm,
                 vx_mm_per_s: p.ball.vel.x,
                 vy_mm_per_s: p.ball.vel.y,
-                visible_to_cameras: self.seen_by(p.ball.pos, p.ball_spec.radius_mm, p.ball_spec.radius_mm),
+                visible_to_cameras: self.ball_seen_by(),
             },
         }
+    }
+
+    /// Cameras that see the ball: in the image, and its centre not hidden
+    /// under a robot's top (a ball on a dribbler often is, seen at an angle).
+    fn ball_seen_by(&self) -> Vec<u8> {
+        let p = &self.physics;
+        let (ball, z) = (p.ball.pos, p.ball_spec.radius_mm);
+        let top = p.robot_spec.height_mm;
+        self.seen_by(ball, z, p.ball_spec.radius_mm)
+            .into_iter()
+            .filter(|&id| {
+                let Some(cam) = self.cameras.iter().find(|c| c.camera_id == id) else { return false };
+                let Some(px) = cam.project([ball.x, ball.y, z]) else { return false };
+                // Where the pixel's ray crosses the height of the robot tops.
+                let Some(at_top) = cam.unproject(px, top) else { return true };
+                !p.robots.iter().any(|r| {
+                    let d = V2::new(at_top[0], at_top[1]) - r.pos;
+                    let forward = d.dot(V2::from_angle(r.heading_rad));
+                    r.active && d.norm() <= p.robot_spec.radius_mm && forward <= p.robot_spec.front_mm
+                })
+            })
+            .collect()
     }
 
     /// Cameras whose image holds the whole disc of `radius_mm` at `height_mm` around `pos`, sorted.
