@@ -291,7 +291,7 @@ mod blobs_on_rendered_frames {
         let table = cal.table().unwrap();
         let lut = RgbLut::build(&table);
         let nearest = NearestRegionTable::build(&table);
-        let hsv = HsvLut::build(&lut, &table);
+        let hsv = HsvLut::build(&table);
         let w = frame.width_px as usize;
         let plain = lut_blobs(&frame.data, w, &lut, 4);
         let grown = adaptive_blobs(&frame.data, w, &hsv, &table, &nearest, &GrowLimits::default());

@@ -177,8 +177,8 @@ pub struct HsvLut {
 }
 
 impl HsvLut {
-    /// Builds the table from the calibration (the lookup table is its RGB table, for the same cells).
-    pub fn build(_lut: &RgbLut, table: &HsvTable) -> HsvLut {
+    /// Builds the table from the calibration, at the lookup table's 6 bits a channel.
+    pub fn build(table: &HsvTable) -> HsvLut {
         let labels_table = table;
         let mut table = vec![[0u8; 4]; 1 << 18];
         for r in 0..64usize {
@@ -335,7 +335,7 @@ mod tests {
         let table = ColourCalibration::ssl_default().table().unwrap();
         let lut = RgbLut::build(&table);
         let nearest = NearestRegionTable::build(&table);
-        let hsv = HsvLut::build(&lut, &table);
+        let hsv = HsvLut::build(&table);
         Tables { table, lut, nearest, hsv }
     }
 

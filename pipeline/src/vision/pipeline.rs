@@ -42,7 +42,7 @@ impl Vision {
         let table = calibration.table()?;
         let lut = RgbLut::build(&table);
         let nearest = NearestRegionTable::build(&table);
-        let hsv = HsvLut::build(&lut, &table);
+        let hsv = HsvLut::build(&table);
         let labels = PatternLabels::from_table(&table)?;
         Ok(Vision {
             table,

@@ -180,6 +180,8 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, Recorde
         end: ScanEnd::Truncated { offset: 8, reason: "no records".into() },
     };
 
+    let header_cut =
+        |offset: u64| RecorderError::TruncatedHeader { path: path.to_owned(), offset, file_len, what: "header record" };
     let mut offset = 8u64;
     let mut first = true;
     loop {
@@ -190,12 +192,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, Recorde
                 format!("{} stray bytes where a record should start", file_len - offset)
             };
             if first {
-                return Err(RecorderError::TruncatedHeader {
-                    path: path.to_owned(),
-                    offset,
-                    file_len,
-                    what: "header record",
-                });
+                return Err(header_cut(offset));
             }
             index.end = ScanEnd::Truncated { offset, reason };
             break;
@@ -215,12 +212,7 @@ pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, Recorde
         }
         if !fits {
             if first {
-                return Err(RecorderError::TruncatedHeader {
-                    path: path.to_owned(),
-                    offset,
-                    file_len,
-                    what: "header record",
-                });
+                return Err(header_cut(offset));
             }
             let reason = if body_len > MAX_RECORD_BYTES {
                 format!("a record (opcode {opcode:#04x}) claims {body_len} bytes, more than any wingers log holds")

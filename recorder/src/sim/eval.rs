@@ -447,14 +447,7 @@ pub fn calibration(preset: &Preset, seed: u64) -> Result<Vec<CalibrationFigures>
     let f = &preset.field;
     let mut out = Vec::new();
     for mount in &preset.cameras {
-        let nominal = pipeline::CameraModel::looking_down(
-            mount.camera_id,
-            mount.position_mm,
-            mount.yaw_deg.to_radians(),
-            (mount.width_px, mount.height_px),
-            mount.focal_px,
-            mount.kappa1,
-        );
+        let nominal = mount.model();
         let mut truth = nominal.clone();
         truth.position_mm = [
             mount.position_mm[0] + rng.gaussian(40.0),

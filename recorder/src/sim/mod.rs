@@ -137,20 +137,7 @@ impl Simulation {
         physics.slip = config.slip;
         let firmware =
             (0..physics.robots.len()).map(|i| Firmware::new(config.stability, config.seed, i as u64)).collect();
-        let cameras: Vec<CameraModel> = p
-            .cameras
-            .iter()
-            .map(|c| {
-                CameraModel::looking_down(
-                    c.camera_id,
-                    c.position_mm,
-                    c.yaw_deg.to_radians(),
-                    (c.width_px, c.height_px),
-                    c.focal_px,
-                    c.kappa1,
-                )
-            })
-            .collect();
+        let cameras: Vec<CameraModel> = p.cameras.iter().map(CameraMount::model).collect();
         let period = 1_000_000_000 / i64::from(config.fps.max(1));
         // Cameras are not synchronised: each starts a fraction of a frame later.
         let next_frame = (0..cameras.len()).map(|i| TimeNs(i as i64 * period / cameras.len().max(1) as i64)).collect();

@@ -72,6 +72,20 @@ pub struct CameraMount {
     pub kappa1: f64,
 }
 
+impl CameraMount {
+    /// The camera model this mount stands for.
+    pub fn model(&self) -> pipeline::CameraModel {
+        pipeline::CameraModel::looking_down(
+            self.camera_id,
+            self.position_mm,
+            self.yaw_deg.to_radians(),
+            (self.width_px, self.height_px),
+            self.focal_px,
+            self.kappa1,
+        )
+    }
+}
+
 /// A complete simulated setup.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
