@@ -54,4 +54,40 @@ pub enum PipelineError {
     /// Structured JSON was asked of the frame family, which is stored as an image.
     #[error("camera frames are images, not JSON messages")]
     FrameIsNotJson,
+    /// A radio packet does not start with the sync word.
+    #[error("radio packet starts with {found:02x?}, not the sync word a5 5a: the link is out of step or not ours")]
+    RadioSync {
+        /// The first two bytes.
+        found: [u8; 2],
+    },
+    /// A radio packet is shorter or longer than its robot count says.
+    #[error("radio packet is {actual} bytes, its header calls for {expected}: it was cut short or run together")]
+    RadioLength {
+        /// Bytes the header calls for.
+        expected: usize,
+        /// Bytes present.
+        actual: usize,
+    },
+    /// A radio packet's checksum does not match its contents.
+    #[error("radio packet CRC is {saved:04x}, its bytes give {calculated:04x}: it was garbled on the link")]
+    RadioCrc {
+        /// The CRC in the packet.
+        saved: u16,
+        /// The CRC of the bytes received.
+        calculated: u16,
+    },
+    /// More robots than a packet can carry.
+    #[error("radio packet for {count} robots; at most {max} fit in one")]
+    RadioRobotCount {
+        /// Robots asked for.
+        count: usize,
+        /// The most one packet carries.
+        max: usize,
+    },
+    /// A robot id too large for the packet's seven id bits.
+    #[error("robot id {robot_id} does not fit the radio's ids 0 to 127")]
+    RadioRobotId {
+        /// The id.
+        robot_id: u8,
+    },
 }

@@ -25,8 +25,10 @@
 mod camera;
 mod error;
 mod field;
+pub mod geom;
 mod msg;
 mod pattern;
+pub mod radio;
 mod rng;
 mod time;
 pub mod vision;

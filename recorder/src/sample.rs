@@ -356,24 +356,8 @@ impl SampleStream {
                 path: vec![Point2Mm { x_mm: x, y_mm: y }, Point2Mm { x_mm: bx, y_mm: by }],
             })
             .collect();
-        let decoded: Vec<RadioCommand> = commands
-            .iter()
-            .map(|c| RadioCommand {
-                robot_id: c.robot_id,
-                forward_mm_per_s: c.forward_mm_per_s as i16,
-                left_mm_per_s: c.left_mm_per_s as i16,
-                omega_mrad_per_s: (c.omega_rad_per_s * 1000.0) as i16,
-                kick_cm_per_s: 0,
-                dribble: c.dribble,
-            })
-            .collect();
-        let mut bytes = vec![0xa5, 0x5a, tick_seq as u8];
-        for c in &decoded {
-            bytes.push(c.robot_id);
-            bytes.extend_from_slice(&c.forward_mm_per_s.to_le_bytes());
-            bytes.extend_from_slice(&c.left_mm_per_s.to_le_bytes());
-            bytes.extend_from_slice(&c.omega_mrad_per_s.to_le_bytes());
-        }
+        let decoded: Vec<RadioCommand> = commands.iter().map(pipeline::radio::quantise).collect();
+        let bytes = pipeline::radio::encode(tick_seq as u8, &decoded).expect("a sample team fits one packet");
         push(&mut self.queue, Message::Commands(RobotCommands { now_ns: now, commands }));
         push(&mut self.queue, Message::Radio(RadioPacket { now_ns: now, packet_seq: tick_seq as u32, bytes, decoded }));
         push(

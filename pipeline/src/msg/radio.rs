@@ -17,7 +17,7 @@ pub struct RadioPacket {
 }
 
 /// One robot's command as carried by the radio, in the link's fixed-point units.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RadioCommand {
     /// Robot id.
     pub robot_id: u8,
@@ -28,7 +28,7 @@ pub struct RadioCommand {
     /// Turn rate, milliradians per second.
     pub omega_mrad_per_s: i16,
     /// Kick speed, centimetres per second; zero for no kick.
-    pub kick_cm_per_s: u8,
+    pub kick_cm_per_s: u16,
     /// Dribbler on.
     pub dribble: bool,
 }
