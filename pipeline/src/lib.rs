@@ -28,6 +28,7 @@ mod field;
 pub mod geom;
 mod msg;
 mod pattern;
+pub mod planning;
 pub mod radio;
 mod rng;
 mod time;

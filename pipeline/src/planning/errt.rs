@@ -1,0 +1,499 @@
+//! ERRT and the plain RRT it is compared with.
+
+use super::scene::{Scene, point_segment_distance_sq};
+use super::tree::{SearchParams, Tree, search};
+use super::{ErrtConfig, Plan, PlanRequest, distance_sq, point};
+use crate::{FieldGeometry, Point2Mm, SeededRng};
+
+/// The goal share of the plain RRT: the usual small bias, so it still ends.
+const RRT_GOAL_PROBABILITY: f64 = 0.05;
+/// Bisection steps when a corner is cut.
+const CUT_STEPS: u32 = 6;
+/// Passes of corner cutting; later passes gain little.
+const CUT_PASSES: u32 = 3;
+/// Corner cutting stops adding points at this many.
+const MAX_SMOOTH_POINTS: usize = 24;
+
+/// The start and goal a search may use: both free, with the way out of an obstacle when the
+/// start is inside one.
+struct Ends {
+    /// The robot's position as given.
+    start: Point2Mm,
+    /// Where the search starts: the start, or the free point nearest it.
+    free_start: Point2Mm,
+    /// The goal, or the free point nearest it.
+    goal: Point2Mm,
+    goal_moved: bool,
+}
+
+impl Ends {
+    fn of(scene: &Scene, req: &PlanRequest<'_>) -> Ends {
+        let start = sanitise(req.start);
+        let free_start = scene.nearest_free_point(start);
+        let goal_in = sanitise(req.goal);
+        let goal = scene.nearest_free_point(goal_in);
+        Ends { start, free_start, goal, goal_moved: goal != goal_in }
+    }
+
+    /// Starts `out` with what comes before the free start: the start, when it is inside an obstacle.
+    fn begin(&self, out: &mut Vec<Point2Mm>) {
+        out.clear();
+        if self.free_start != self.start {
+            out.push(self.start);
+        }
+    }
+}
+
+/// A point with NaN or infinite coordinates becomes the centre spot: something must be returned,
+/// and NaN must not reach a command.
+fn sanitise(p: Point2Mm) -> Point2Mm {
+    if p.x_mm.is_finite() && p.y_mm.is_finite() { p } else { point(0.0, 0.0) }
+}
+
+/// ERRT for one robot: keep one per robot, call [`ErrtPlanner::plan`] every tick.
+///
+/// Each plan tries, in order: the straight segment; the previous path, trimmed to where the robot
+/// now is, if the goal moved less than [`ErrtConfig::reuse_goal_tolerance_mm`] and it is still free;
+/// a tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere,
+/// after which the path is smoothed and its corners join the cache. All buffers are kept, so a
+/// plan allocates only the path it returns.
+#[derive(Debug, Clone)]
+pub struct ErrtPlanner {
+    field: FieldGeometry,
+    config: ErrtConfig,
+    rng: SeededRng,
+    scene: Scene,
+    tree: Tree,
+    cache: Vec<Point2Mm>,
+    previous: Vec<Point2Mm>,
+    previous_goal: Option<Point2Mm>,
+    raw: Vec<Point2Mm>,
+    path: Vec<Point2Mm>,
+}
+
+impl ErrtPlanner {
+    /// A planner on `field`; `seed` is the run's and `stream` the robot's id.
+    pub fn new(field: FieldGeometry, config: ErrtConfig, seed: u64, stream: u64) -> ErrtPlanner {
+        let scene = Scene::new(&field, &config, &PlanRequest::new(point(0.0, 0.0), point(0.0, 0.0), &[]));
+        ErrtPlanner {
+            field,
+            cache: Vec::with_capacity(config.waypoint_cache_len),
+            config,
+            rng: SeededRng::new(seed, stream),
+            scene,
+            tree: Tree::default(),
+            previous: Vec::new(),
+            previous_goal: None,
+            raw: Vec::new(),
+            path: Vec::new(),
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ErrtConfig {
+        &self.config
+    }
+
+    /// Waypoints cached from earlier plans (in slot order, not sorted).
+    pub fn cached_waypoints_unsorted(&self) -> &[Point2Mm] {
+        &self.cache
+    }
+
+    /// Forgets the previous path and the cache (e.g. after a restart of play).
+    pub fn reset(&mut self) {
+        self.cache.clear();
+        self.previous.clear();
+        self.previous_goal = None;
+    }
+
+    /// Plans from `req.start` to `req.goal`.
+    pub fn plan(&mut self, req: &PlanRequest<'_>) -> Plan {
+        self.scene.rebuild(&self.field, &self.config, req);
+        let ends = Ends::of(&self.scene, req);
+        let mut plan =
+            Plan { path: Vec::new(), reached_goal: true, goal_moved: ends.goal_moved, reused: false, iterations: 0 };
+        ends.begin(&mut self.path);
+        let prefix_len = self.path.len();
+        if self.scene.segment_free(ends.free_start, ends.goal) {
+            self.path.push(ends.free_start);
+            self.path.push(ends.goal);
+        } else if self.reuse(&ends) {
+            plan.reused = true;
+        } else {
+            let params = SearchParams {
+                goal_probability: self.config.goal_probability,
+                waypoint_probability: self.config.waypoint_probability,
+                step_mm: self.config.step_mm,
+                max_iterations: self.config.max_iterations,
+                greedy_goal: true,
+            };
+            let (reached, iterations) = search(
+                &self.scene,
+                &mut self.tree,
+                &mut self.rng,
+                ends.free_start,
+                ends.goal,
+                &params,
+                &self.cache,
+                &mut self.raw,
+            );
+            plan.reached_goal = reached;
+            plan.iterations = iterations;
+            smooth_into(&self.scene, &self.raw, &mut self.path);
+            if reached {
+                self.remember_waypoints(prefix_len);
+            }
+        }
+        if self.path.len() == 1 {
+            self.path.push(self.path[0]); // no step possible: stay
+        }
+        self.previous.clear();
+        self.previous_goal = None;
+        if plan.reached_goal {
+            self.previous.extend_from_slice(&self.path[prefix_len..]);
+            self.previous_goal = Some(ends.goal);
+        }
+        plan.path = self.path.clone();
+        plan
+    }
+
+    /// Puts the previous path, trimmed to the robot, into `self.path` when it may be kept.
+    fn reuse(&mut self, ends: &Ends) -> bool {
+        let Some(previous_goal) = self.previous_goal else { return false };
+        let tol = self.config.reuse_goal_tolerance_mm;
+        if self.previous.len() < 2 || distance_sq(previous_goal, ends.goal) > tol * tol {
+            return false;
+        }
+        // The segment the robot is on: the nearest one (the latest on ties, the robot moves forward).
+        let mut best = (f64::INFINITY, 0);
+        for (i, w) in self.previous.windows(2).enumerate() {
+            let d = point_segment_distance_sq(ends.free_start, w[0], w[1]);
+            if d <= best.0 {
+                best = (d, i);
+            }
+        }
+        let tol = self.config.reuse_start_tolerance_mm;
+        if best.0 > tol * tol {
+            return false;
+        }
+        let keep_from = self.path.len();
+        self.path.push(ends.free_start);
+        let last = self.previous.len() - 1;
+        self.path.extend_from_slice(&self.previous[best.1 + 1..last]);
+        self.path.push(ends.goal);
+        if !self.scene.path_free(&self.path[keep_from..]) {
+            self.path.truncate(keep_from);
+            return false;
+        }
+        true
+    }
+
+    /// Corners of the new path go into the cache; a full cache replaces a random slot (as in the paper).
+    fn remember_waypoints(&mut self, prefix_len: usize) {
+        let capacity = self.config.waypoint_cache_len;
+        if capacity == 0 {
+            return;
+        }
+        for i in prefix_len + 1..self.path.len().saturating_sub(1) {
+            let p = self.path[i];
+            if self.cache.len() < capacity {
+                self.cache.push(p);
+            } else {
+                let slot = (self.rng.next_u64() % capacity as u64) as usize;
+                self.cache[slot] = p;
+            }
+        }
+    }
+}
+
+/// The plain RRT, for comparison: uniform samples with the usual 5 % at the goal, fixed steps,
+/// no cache, no reuse, no smoothing.
+#[derive(Debug, Clone)]
+pub struct RrtPlanner {
+    field: FieldGeometry,
+    config: ErrtConfig,
+    rng: SeededRng,
+    scene: Scene,
+    tree: Tree,
+    raw: Vec<Point2Mm>,
+}
+
+impl RrtPlanner {
+    /// A planner on `field`; of `config` it uses the clearance, horizon, step and iteration limit.
+    pub fn new(field: FieldGeometry, config: ErrtConfig, seed: u64, stream: u64) -> RrtPlanner {
+        let scene = Scene::new(&field, &config, &PlanRequest::new(point(0.0, 0.0), point(0.0, 0.0), &[]));
+        RrtPlanner { field, config, rng: SeededRng::new(seed, stream), scene, tree: Tree::default(), raw: Vec::new() }
+    }
+
+    /// Plans from `req.start` to `req.goal`.
+    pub fn plan(&mut self, req: &PlanRequest<'_>) -> Plan {
+        self.scene.rebuild(&self.field, &self.config, req);
+        let ends = Ends::of(&self.scene, req);
+        let params = SearchParams {
+            goal_probability: RRT_GOAL_PROBABILITY,
+            waypoint_probability: 0.0,
+            step_mm: self.config.step_mm,
+            max_iterations: self.config.max_iterations,
+            greedy_goal: false,
+        };
+        let (reached, iterations) =
+            search(&self.scene, &mut self.tree, &mut self.rng, ends.free_start, ends.goal, &params, &[], &mut self.raw);
+        let mut path = Vec::with_capacity(self.raw.len() + 2);
+        ends.begin(&mut path);
+        path.extend_from_slice(&self.raw);
+        if path.len() == 1 {
+            path.push(path[0]); // no step possible: stay
+        }
+        Plan { path, reached_goal: reached, goal_moved: ends.goal_moved, reused: false, iterations }
+    }
+}
+
+/// Shortens a free path in `scene` without making any segment collide: greedy shortcutting
+/// (skip each waypoint whose neighbours see each other), then corner cutting. Never longer than the input; the ends stay where they are.
+pub fn smooth_path(scene: &Scene, path: &[Point2Mm]) -> Vec<Point2Mm> {
+    let mut out = Vec::with_capacity(path.len());
+    smooth_into(scene, path, &mut out);
+    out
+}
+
+/// [`smooth_path`], appending to `out` (whose last point, if any, is a point before `path[0]` that
+/// the result does not touch).
+fn smooth_into(scene: &Scene, path: &[Point2Mm], out: &mut Vec<Point2Mm>) {
+    let Some((&first, rest)) = path.split_first() else { return };
+    let from = out.len();
+    out.push(first);
+    if rest.is_empty() {
+        return;
+    }
+    // Greedy shortcut: from each kept point, skip ahead while the next-but-one is in sight.
+    let mut anchor = first;
+    for i in 0..rest.len() - 1 {
+        if !scene.segment_free(anchor, rest[i + 1]) {
+            out.push(rest[i]);
+            anchor = rest[i];
+        }
+    }
+    out.push(rest[rest.len() - 1]);
+    // Corner cutting: b between a and c becomes b1 on a–b and b2 on b–c, as far from b as the
+    // cut b1–b2 stays free. The legs a–b1 and b2–c lie on free segments, so one check per try,
+    // and by the triangle inequality every cut shortens. Repeated, the path tightens around the
+    // obstacles it bends at; a corner whose neighbours see each other goes.
+    for _ in 0..CUT_PASSES {
+        let mut i = from + 1;
+        while i + 1 < out.len() {
+            let (a, b, c) = (out[i - 1], out[i], out[i + 1]);
+            if scene.segment_free(a, c) {
+                out.remove(i);
+                continue;
+            }
+            if out.len() - from >= MAX_SMOOTH_POINTS {
+                i += 1;
+                continue;
+            }
+            let at = |t: f64, to: Point2Mm| point(b.x_mm + (to.x_mm - b.x_mm) * t, b.y_mm + (to.y_mm - b.y_mm) * t);
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..CUT_STEPS {
+                let t = 0.5 * (lo + hi);
+                if scene.segment_free(at(t, a), at(t, c)) {
+                    lo = t;
+                } else {
+                    hi = t;
+                }
+            }
+            if lo > 0.0 {
+                out[i] = at(lo, a);
+                out.insert(i + 1, at(lo, c));
+                i += 2;
+            } else {
+                i += 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::{DefenceAreas, Obstacle, distance_mm, optimal_path, path_length_mm};
+    use proptest::prelude::*;
+
+    fn scene_obstacles(rng: &mut SeededRng, count: usize) -> Vec<Obstacle> {
+        (0..count)
+            .map(|_| {
+                let (speed, heading) = (rng.uniform(0.0, 2000.0), rng.uniform(0.0, std::f64::consts::TAU));
+                Obstacle {
+                    x_mm: rng.uniform(-4500.0, 4500.0),
+                    y_mm: rng.uniform(-3000.0, 3000.0),
+                    vx_mm_per_s: speed * libm::cos(heading),
+                    vy_mm_per_s: speed * libm::sin(heading),
+                    radius_mm: 90.0,
+                }
+            })
+            .collect()
+    }
+
+    fn field_point(rng: &mut SeededRng) -> Point2Mm {
+        point(rng.uniform(-4500.0, 4500.0), rng.uniform(-3000.0, 3000.0))
+    }
+
+    /// The part of a plan that must be free: all of it, or all after the way out of an obstacle.
+    fn must_be_free<'p>(scene: &Scene, start: Point2Mm, path: &'p [Point2Mm]) -> &'p [Point2Mm] {
+        if scene.point_free(start) { path } else { &path[1..] }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// Over random scenes of 11 moving robots, every segment ERRT and RRT return keeps the
+        /// clearance (outside an escape from a start inside an obstacle), starts at the start,
+        /// and a path that reached the goal ends there.
+        #[test]
+        fn paths_keep_clearance(seed in any::<u64>(), defence in 0u8..3) {
+            let mut rng = SeededRng::new(seed, 99);
+            let obstacles = scene_obstacles(&mut rng, 11);
+            let mut req = PlanRequest::new(field_point(&mut rng), field_point(&mut rng), &obstacles);
+            req.defence_areas = [DefenceAreas::Enter, DefenceAreas::AvoidBoth, DefenceAreas::AvoidOnly(crate::Side::Negative)][defence as usize];
+            let field = FieldGeometry::division_b();
+            let config = ErrtConfig::default();
+            let scene = Scene::new(&field, &config, &req);
+            let errt = ErrtPlanner::new(field.clone(), config.clone(), seed, 1).plan(&req);
+            let rrt = RrtPlanner::new(field.clone(), config.clone(), seed, 1).plan(&req);
+            for plan in [&errt, &rrt] {
+                prop_assert!(plan.path.len() >= 2);
+                prop_assert_eq!(plan.path[0], req.start);
+                prop_assert!(plan.path.iter().all(|p| p.x_mm.is_finite() && p.y_mm.is_finite()));
+                prop_assert!(scene.path_free(must_be_free(&scene, req.start, &plan.path)), "{:?}", plan);
+                if plan.reached_goal {
+                    prop_assert_eq!(*plan.path.last().unwrap(), scene.nearest_free_point(req.goal));
+                }
+            }
+        }
+
+        /// Smoothing keeps a free path free, never lengthens it and keeps both ends.
+        #[test]
+        fn smoothing_never_lengthens(seed in any::<u64>()) {
+            let mut rng = SeededRng::new(seed, 98);
+            let obstacles = scene_obstacles(&mut rng, 11);
+            let req = PlanRequest::new(field_point(&mut rng), field_point(&mut rng), &obstacles);
+            let field = FieldGeometry::division_b();
+            let config = ErrtConfig::default();
+            let scene = Scene::new(&field, &config, &req);
+            let raw = RrtPlanner::new(field, config, seed, 2).plan(&req);
+            let free = must_be_free(&scene, req.start, &raw.path);
+            let smooth = smooth_path(&scene, free);
+            prop_assert!(path_length_mm(&smooth) <= path_length_mm(free) + 1e-9);
+            prop_assert!(scene.path_free(&smooth));
+            prop_assert_eq!(smooth.first(), free.first());
+            prop_assert_eq!(smooth.last(), free.last());
+        }
+    }
+
+    /// The same seed and stream give the same plans for the same sequence of requests.
+    #[test]
+    fn same_seed_same_paths() {
+        let field = FieldGeometry::division_b();
+        let run = |seed| {
+            let mut planner = ErrtPlanner::new(field.clone(), ErrtConfig::default(), seed, 4);
+            let mut rng = SeededRng::new(11, 0);
+            (0..50)
+                .map(|_| {
+                    let obstacles = scene_obstacles(&mut rng, 11);
+                    let req = PlanRequest::new(field_point(&mut rng), field_point(&mut rng), &obstacles);
+                    planner.plan(&req)
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(3), run(3));
+    }
+
+    /// A wall of robots between start and goal.
+    fn wall() -> Vec<Obstacle> {
+        (-3..=3)
+            .map(|k| Obstacle {
+                x_mm: 0.0,
+                y_mm: 180.0 * k as f64,
+                vx_mm_per_s: 0.0,
+                vy_mm_per_s: 0.0,
+                radius_mm: 90.0,
+            })
+            .collect()
+    }
+
+    /// A path is kept while free and the goal stays, and dropped once an obstacle blocks it or
+    /// the goal moves.
+    #[test]
+    fn previous_path_is_reused_while_valid() {
+        let field = FieldGeometry::division_b();
+        let mut planner = ErrtPlanner::new(field.clone(), ErrtConfig::default(), 1, 0);
+        let obstacles = wall();
+        let (start, goal) = (point(-1500.0, 0.0), point(1500.0, 0.0));
+        let first = planner.plan(&PlanRequest::new(start, goal, &obstacles));
+        assert!(first.reached_goal && !first.reused && first.iterations > 0);
+        // The robot moved 40 mm along its path.
+        let (a, b) = (first.path[0], first.path[1]);
+        let k = 40.0 / distance_mm(a, b);
+        let moved = point(a.x_mm + (b.x_mm - a.x_mm) * k, a.y_mm + (b.y_mm - a.y_mm) * k);
+        let second = planner.plan(&PlanRequest::new(moved, point(1510.0, 0.0), &obstacles));
+        assert!(second.reused && second.reached_goal && second.iterations == 0, "{second:?}");
+        assert_eq!(&second.path[1..second.path.len() - 1], &first.path[1..first.path.len() - 1]);
+        // A robot steps onto the first corner.
+        let mut blocked = obstacles.clone();
+        blocked.push(Obstacle { x_mm: first.path[1].x_mm, y_mm: first.path[1].y_mm, ..obstacles[0] });
+        let third = planner.plan(&PlanRequest::new(moved, goal, &blocked));
+        assert!(!third.reused && third.reached_goal);
+        let fourth = planner.plan(&PlanRequest::new(moved, point(1500.0, 900.0), &blocked));
+        assert!(!fourth.reused, "the goal moved 900 mm");
+    }
+
+    /// A start inside a robot first leaves it the shortest way; a goal inside one becomes the
+    /// nearest free point; both inside, or inside a defence area, still give a free path, and
+    /// NaN input gives no NaN.
+    #[test]
+    fn start_and_goal_inside_obstacles() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let obstacles = wall();
+        let mut planner = ErrtPlanner::new(field.clone(), config.clone(), 2, 0);
+        let req = PlanRequest::new(point(-50.0, 0.0), point(1500.0, 0.0), &obstacles);
+        let scene = Scene::new(&field, &config, &req);
+        let plan = planner.plan(&req);
+        assert_eq!(plan.path[0], req.start);
+        assert!((plan.path[1].x_mm + 201.0).abs() < 1e-6, "straight out backwards: {:?}", plan.path[1]);
+        assert!(plan.reached_goal && scene.path_free(&plan.path[1..]));
+
+        let req = PlanRequest::new(point(-1500.0, 0.0), point(30.0, 10.0), &obstacles);
+        let plan = planner.plan(&req);
+        let end = *plan.path.last().unwrap();
+        assert!(plan.goal_moved && plan.reached_goal && scene.point_free(end));
+        // Straight ahead through the wall is 171 mm; the notch between two robots is nearer.
+        assert!(distance_mm(end, req.goal) <= 171.0 && end.x_mm > 0.0, "{end:?}");
+
+        let req = PlanRequest::new(point(0.0, 100.0), point(-4300.0, 0.0), &obstacles);
+        for plan in [planner.plan(&req), RrtPlanner::new(field.clone(), config.clone(), 2, 0).plan(&req)] {
+            let scene = Scene::new(&field, &config, &req);
+            assert!(plan.goal_moved && plan.reached_goal && scene.path_free(&plan.path[1..]), "{plan:?}");
+        }
+
+        let req = PlanRequest::new(point(f64::NAN, 0.0), point(1000.0, f64::INFINITY), &obstacles);
+        let plan = planner.plan(&req);
+        assert!(plan.path.iter().all(|p| p.x_mm.is_finite() && p.y_mm.is_finite()));
+        let same = planner.plan(&PlanRequest::new(point(-900.0, 0.0), point(-900.0, 0.0), &obstacles));
+        assert_eq!(same.path, vec![point(-900.0, 0.0); 2]);
+        assert!(same.reached_goal);
+    }
+
+    /// Around a wall of robots, ERRT's smoothed path is near the visibility-graph optimum and not
+    /// shorter than it can be; plain RRT's is longer.
+    #[test]
+    fn errt_is_near_optimal_around_a_wall() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let obstacles = wall();
+        let req = PlanRequest::new(point(-1500.0, 0.0), point(1500.0, 0.0), &obstacles);
+        let best = path_length_mm(&optimal_path(&field, &config, &req).unwrap());
+        let errt = ErrtPlanner::new(field.clone(), config.clone(), 5, 0).plan(&req).length_mm();
+        let rrt = RrtPlanner::new(field.clone(), config.clone(), 5, 0).plan(&req).length_mm();
+        assert!(errt >= best * 0.995 && errt <= best * 1.05, "errt {errt} optimal {best}");
+        assert!(rrt > errt, "rrt {rrt} errt {errt}");
+    }
+}

@@ -1,0 +1,202 @@
+//! From a path to the velocity of the next command interval: a trapezoidal profile.
+
+use super::{distance_mm, path_length_mm};
+use crate::Point2Mm;
+
+/// What a robot can do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionLimits {
+    /// Top speed, millimetres per second.
+    pub max_speed_mm_per_s: f64,
+    /// Largest change of velocity per second (any direction), millimetres per second squared.
+    pub max_accel_mm_per_s2: f64,
+    /// Closer than this to the end counts as arrived, millimetres.
+    pub arrive_tolerance_mm: f64,
+    /// How far the robot may run past a corner while it turns, millimetres (sets the corner speed).
+    pub corner_overshoot_mm: f64,
+}
+
+impl Default for MotionLimits {
+    fn default() -> Self {
+        MotionLimits {
+            max_speed_mm_per_s: 2500.0,
+            max_accel_mm_per_s2: 3000.0,
+            arrive_tolerance_mm: 1.0,
+            corner_overshoot_mm: 30.0,
+        }
+    }
+}
+
+/// The field-frame velocity (vx, vy, millimetres per second) to hold for the next `dt_s`
+/// seconds so the robot follows `path` (which starts where the robot is) and stops at its end.
+///
+/// Speed follows a trapezoid: accelerate, cruise at the top speed, decelerate. The speed is the
+/// largest from which braking at the full rate still stops at the end even though the command
+/// is held for a whole interval (`v·dt + v²/2a ≤ distance left`), so a robot that does as told
+/// never overshoots; it also slows into corners, so that braking the velocity across the next leg
+/// takes at most `corner_overshoot_mm`. The change from `current_mm_per_s` never exceeds
+/// `max_accel · dt`, and the result never exceeds the top speed when the current velocity does
+/// not. Bad input (NaN, dt ≤ 0) gives zero or the current velocity, never NaN.
+pub fn velocity_towards(
+    path: &[Point2Mm],
+    current_mm_per_s: (f64, f64),
+    limits: &MotionLimits,
+    dt_s: f64,
+) -> (f64, f64) {
+    let current =
+        if current_mm_per_s.0.is_finite() && current_mm_per_s.1.is_finite() { current_mm_per_s } else { (0.0, 0.0) };
+    let (v_max, accel) = (limits.max_speed_mm_per_s.max(0.0), limits.max_accel_mm_per_s2.max(0.0));
+    if !(dt_s > 0.0 && dt_s.is_finite() && v_max.is_finite() && accel.is_finite()) {
+        return current;
+    }
+    let tolerance_mm = limits.arrive_tolerance_mm.max(0.0);
+    let path_ok = path.iter().all(|p| p.x_mm.is_finite() && p.y_mm.is_finite());
+    let here = path.first().copied().filter(|_| path_ok);
+    // The next waypoint that is not already under the robot.
+    let next = here.and_then(|h| path.iter().position(|p| distance_mm(h, *p) > tolerance_mm).map(|i| (h, i)));
+    let desired = match next {
+        Some((here, next_index)) => {
+            let target = path[next_index];
+            let leg_mm = distance_mm(here, target);
+            let left_mm = leg_mm + path_length_mm(&path[next_index..]);
+            let mut speed = stopping_speed(left_mm, 0.0, accel, dt_s).min(v_max);
+            if let Some(after) = path[next_index + 1..].iter().find(|p| distance_mm(target, **p) > tolerance_mm) {
+                let (ax, ay) = ((target.x_mm - here.x_mm) / leg_mm, (target.y_mm - here.y_mm) / leg_mm);
+                let out_mm = distance_mm(target, *after);
+                let (bx, by) = ((after.x_mm - target.x_mm) / out_mm, (after.y_mm - target.y_mm) / out_mm);
+                // The velocity across the new leg must be braked away; keep the overshoot that
+                // takes within the corner allowance.
+                let cos_turn = (ax * bx + ay * by).clamp(-1.0, 1.0);
+                let across = if cos_turn > 0.0 { libm::sqrt(1.0 - cos_turn * cos_turn) } else { 1.0 };
+                let brake_speed = libm::sqrt(2.0 * accel * limits.corner_overshoot_mm.max(0.0));
+                let corner_speed = if across > 0.0 { (brake_speed / across).min(v_max) } else { v_max };
+                speed = speed.min(stopping_speed(leg_mm, corner_speed, accel, dt_s));
+            }
+            let k = speed / leg_mm;
+            ((target.x_mm - here.x_mm) * k, (target.y_mm - here.y_mm) * k)
+        }
+        None => (0.0, 0.0),
+    };
+    // Reach the desired velocity as far as the acceleration allows in one interval, spending it
+    // first on the velocity across the desired direction: that is what carries the robot off the
+    // path (past a corner), while speeding up along it can wait.
+    let (dx, dy) = (desired.0 - current.0, desired.1 - current.1);
+    let budget = accel * dt_s;
+    let change = libm::sqrt(dx * dx + dy * dy);
+    if change <= budget {
+        return desired;
+    }
+    let speed = libm::sqrt(desired.0 * desired.0 + desired.1 * desired.1);
+    if speed <= 0.0 {
+        let k = budget / change;
+        return (current.0 + dx * k, current.1 + dy * k);
+    }
+    let (ux, uy) = (desired.0 / speed, desired.1 / speed);
+    let along = dx * ux + dy * uy;
+    let (px, py) = (dx - along * ux, dy - along * uy);
+    let across = libm::sqrt(px * px + py * py);
+    if across >= budget {
+        let k = budget / across;
+        return (current.0 + px * k, current.1 + py * k);
+    }
+    let room = libm::sqrt(budget * budget - across * across);
+    let along = along.clamp(-room, room);
+    (current.0 + px + along * ux, current.1 + py + along * uy)
+}
+
+/// The highest speed held for `dt_s` after which braking at `accel` arrives `distance_mm` ahead
+/// at no more than `end_speed`: the root of `v² + 2·a·dt·v = end² + 2·a·d`.
+fn stopping_speed(distance_mm: f64, end_speed: f64, accel: f64, dt_s: f64) -> f64 {
+    let a_dt = accel * dt_s;
+    (-a_dt + libm::sqrt(a_dt * a_dt + end_speed * end_speed + 2.0 * accel * distance_mm.max(0.0))).max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::point;
+    use proptest::prelude::*;
+
+    /// Drives a point robot along `path` with commands every `dt_s`, re-giving the path from where it is.
+    fn drive(path: &[Point2Mm], limits: &MotionLimits, dt_s: f64, steps: usize) -> Vec<(Point2Mm, (f64, f64))> {
+        let mut at = path[0];
+        let mut v = (0.0, 0.0);
+        let mut next = 1;
+        let mut trace = Vec::new();
+        for _ in 0..steps {
+            while next + 1 < path.len() && distance_mm(at, path[next]) <= 5.0 {
+                next += 1;
+            }
+            let mut rest = vec![at];
+            rest.extend_from_slice(&path[next..]);
+            let cmd = velocity_towards(&rest, v, limits, dt_s);
+            let change = libm::hypot(cmd.0 - v.0, cmd.1 - v.1);
+            assert!(change <= limits.max_accel_mm_per_s2 * dt_s * (1.0 + 1e-9), "change {change}");
+            assert!(libm::hypot(cmd.0, cmd.1) <= limits.max_speed_mm_per_s * (1.0 + 1e-9));
+            v = cmd;
+            at = point(at.x_mm + v.0 * dt_s, at.y_mm + v.1 * dt_s);
+            trace.push((at, v));
+        }
+        trace
+    }
+
+    /// Along a straight 3 m path: reaches top speed, never passes the end, stops on it.
+    #[test]
+    fn straight_path_stops_at_the_end_without_overshoot() {
+        let limits = MotionLimits::default();
+        let path = [point(0.0, 0.0), point(3000.0, 0.0)];
+        let trace = drive(&path, &limits, 1.0 / 60.0, 240);
+        assert!(trace.iter().all(|(p, _)| p.x_mm <= 3000.0 + 1e-9));
+        let top = trace.iter().map(|(_, v)| v.0).fold(0.0, f64::max);
+        assert!(top > 0.99 * limits.max_speed_mm_per_s, "top {top}");
+        let (end, v) = *trace.last().unwrap();
+        assert!((end.x_mm - 3000.0).abs() < 1.5 && libm::hypot(v.0, v.1) < 1e-6, "{end:?} {v:?}");
+    }
+
+    /// Around a right-angle corner the robot slows, turns and still stops at the end.
+    #[test]
+    fn corner_path_stops_at_the_end() {
+        let limits = MotionLimits::default();
+        let path = [point(0.0, 0.0), point(2000.0, 0.0), point(2000.0, 1500.0)];
+        let trace = drive(&path, &limits, 1.0 / 60.0, 360);
+        let (end, v) = *trace.last().unwrap();
+        assert!(distance_mm(end, path[2]) < 2.0 && libm::hypot(v.0, v.1) < 1e-6, "{end:?} {v:?}");
+        let max_x = trace.iter().map(|(p, _)| p.x_mm).fold(f64::MIN, f64::max);
+        let max_y = trace.iter().map(|(p, _)| p.y_mm).fold(f64::MIN, f64::max);
+        assert!(max_x <= 2000.0 + 40.0 && max_y <= 1500.0 + 1e-9, "{max_x} {max_y}");
+    }
+
+    proptest! {
+        /// Whatever the path and the current velocity (within the top speed), the command changes
+        /// velocity by at most max_accel·dt and stays within the top speed; nothing is NaN.
+        #[test]
+        fn commands_keep_the_limits(
+            xs in proptest::collection::vec((-5000.0f64..5000.0, -3000.0f64..3000.0), 0..6),
+            speed in 0.0f64..2500.0, heading in 0.0f64..6.3, dt_s in 0.001f64..0.1,
+        ) {
+            let limits = MotionLimits::default();
+            let path: Vec<Point2Mm> = xs.iter().map(|&(x, y)| point(x, y)).collect();
+            let v = (speed * libm::cos(heading), speed * libm::sin(heading));
+            let cmd = velocity_towards(&path, v, &limits, dt_s);
+            prop_assert!(cmd.0.is_finite() && cmd.1.is_finite());
+            prop_assert!(libm::hypot(cmd.0 - v.0, cmd.1 - v.1) <= limits.max_accel_mm_per_s2 * dt_s * (1.0 + 1e-9));
+            prop_assert!(libm::hypot(cmd.0, cmd.1) <= limits.max_speed_mm_per_s * (1.0 + 1e-9));
+        }
+    }
+
+    /// NaN velocities, NaN paths and a zero interval give finite commands.
+    #[test]
+    fn bad_input_gives_no_nan() {
+        let limits = MotionLimits::default();
+        let nan = point(f64::NAN, 0.0);
+        for (path, v, dt) in [
+            (vec![point(0.0, 0.0), nan], (0.0, 0.0), 0.01),
+            (vec![point(0.0, 0.0), point(1.0, 0.0)], (f64::NAN, 1.0), 0.01),
+            (vec![point(0.0, 0.0), point(1000.0, 0.0)], (0.0, 0.0), 0.0),
+            (vec![], (100.0, 0.0), 0.01),
+        ] {
+            let cmd = velocity_towards(&path, v, &limits, dt);
+            assert!(cmd.0.is_finite() && cmd.1.is_finite(), "{cmd:?}");
+        }
+    }
+}
