@@ -32,7 +32,9 @@ pub mod planning;
 pub mod radio;
 mod rng;
 mod time;
+pub mod tracking;
 pub mod vision;
+pub mod world;
 
 pub use camera::CameraModel;
 pub use error::PipelineError;

@@ -301,6 +301,7 @@ impl SampleStream {
                     seen_by_cameras: vec![0],
                 }),
                 possession: Possession::Free,
+                stale_camera_ids: Vec::new(),
             }),
         );
         let ours: Vec<u8> = (0..spec.robots_per_team).collect();

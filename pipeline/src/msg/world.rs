@@ -12,6 +12,10 @@ pub struct WorldState {
     pub ball: Option<BallState>,
     /// Who is estimated to have the ball.
     pub possession: Possession,
+    /// Cameras that have sent no frame for longer than the stale time, sorted (the world goes on
+    /// with the others). Absent in logs written before it existed, which read as none.
+    #[serde(default)]
+    pub stale_camera_ids: Vec<u8>,
 }
 
 /// A tracked robot.

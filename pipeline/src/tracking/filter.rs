@@ -1,0 +1,421 @@
+//! One degree of freedom: a linear Kalman filter on (position, velocity)
+//! with a constant-velocity model whose process noise is a random
+//! acceleration, built on `adskalman`'s predict and update. A heading filter
+//! wraps its innovation and its position into (-π, π].
+//!
+//! Every step can be recorded (prior, posterior, transition) so that a
+//! Rauch–Tung–Striebel pass can smooth the track afterwards; the transition
+//! changes from step to step because frames do not arrive at a fixed rate,
+//! which is why the backward pass is written here rather than taken from the
+//! crate (its smoother assumes one fixed transition model).
+
+use crate::TimeNs;
+use adskalman::{CovarianceUpdateMethod, ObservationModel, StateAndCovariance, TransitionModelLinearNoControl};
+use nalgebra::{Matrix1, Matrix1x2, Matrix2, Matrix2x1, U1, U2, Vector1, Vector2};
+
+/// Seconds between two times, signed (state arithmetic, not display).
+pub(crate) fn seconds_between(from: TimeNs, to: TimeNs) -> f64 {
+    (to.0 - from.0) as f64 * 1e-9
+}
+
+/// Wraps an angle into (-π, π].
+pub fn wrap_angle(angle_rad: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if !angle_rad.is_finite() {
+        return angle_rad;
+    }
+    // IEEE remainder is exact, so even a huge angle lands in [-π, π].
+    let w = libm::remainder(angle_rad, TAU);
+    if w <= -PI { w + TAU } else { w.min(PI) }
+}
+
+/// Constant velocity over `dt`, with white acceleration noise held over the step.
+struct ConstantVelocity {
+    f: Matrix2<f64>,
+    ft: Matrix2<f64>,
+    q: Matrix2<f64>,
+}
+
+impl ConstantVelocity {
+    fn new(dt_s: f64, accel_sigma: f64) -> ConstantVelocity {
+        let f = Matrix2::new(1.0, dt_s, 0.0, 1.0);
+        let (dt2, s2) = (dt_s * dt_s, accel_sigma * accel_sigma);
+        let q = Matrix2::new(dt2 * dt2 / 4.0, dt2 * dt_s / 2.0, dt2 * dt_s / 2.0, dt2) * s2;
+        ConstantVelocity { f, ft: f.transpose(), q }
+    }
+}
+
+impl TransitionModelLinearNoControl<f64, U2> for ConstantVelocity {
+    fn F(&self) -> &Matrix2<f64> {
+        &self.f
+    }
+    fn FT(&self) -> &Matrix2<f64> {
+        &self.ft
+    }
+    fn Q(&self) -> &Matrix2<f64> {
+        &self.q
+    }
+}
+
+/// A direct measurement of the position.
+struct PositionObservation {
+    h: Matrix1x2<f64>,
+    ht: Matrix2x1<f64>,
+    r: Matrix1<f64>,
+}
+
+impl PositionObservation {
+    fn new(sigma: f64) -> PositionObservation {
+        let h = Matrix1x2::new(1.0, 0.0);
+        PositionObservation { h, ht: h.transpose(), r: Matrix1::new(sigma * sigma) }
+    }
+}
+
+impl ObservationModel<f64, U2, U1> for PositionObservation {
+    fn H(&self) -> &Matrix1x2<f64> {
+        &self.h
+    }
+    fn HT(&self) -> &Matrix2x1<f64> {
+        &self.ht
+    }
+    fn R(&self) -> &Matrix1<f64> {
+        &self.r
+    }
+}
+
+/// One recorded filter step, for smoothing.
+#[derive(Debug, Clone)]
+pub(crate) struct AxisStep {
+    pub time_ns: TimeNs,
+    /// Transition from the previous step to this one.
+    pub f: Matrix2<f64>,
+    pub prior_x: Vector2<f64>,
+    pub prior_p: Matrix2<f64>,
+    pub post_x: Vector2<f64>,
+    pub post_p: Matrix2<f64>,
+}
+
+/// A filter's state before a tentative step.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Snapshot {
+    x: Vector2<f64>,
+    p: Matrix2<f64>,
+    time_ns: TimeNs,
+    steps: usize,
+}
+
+/// A filter step that could not be taken; the filter is left as it was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FilterRejection {
+    /// The measurement or its sigma was NaN or infinite.
+    NonFinite,
+    /// The update produced a non-finite or non-positive covariance.
+    Degenerate,
+}
+
+/// A Kalman filter on one degree of freedom: position and velocity.
+#[derive(Debug, Clone)]
+pub struct AxisFilter {
+    x: Vector2<f64>,
+    p: Matrix2<f64>,
+    time_ns: TimeNs,
+    wrap: bool,
+    history: Option<Vec<AxisStep>>,
+}
+
+impl AxisFilter {
+    /// A filter at `position` and `velocity` at `time_ns` with the given one-sigma uncertainties;
+    /// `wrap` makes it an angle filter.
+    pub fn new(
+        time_ns: TimeNs,
+        position: f64,
+        velocity: f64,
+        position_sigma: f64,
+        velocity_sigma: f64,
+        wrap: bool,
+    ) -> AxisFilter {
+        let position = if wrap { wrap_angle(position) } else { position };
+        AxisFilter {
+            x: Vector2::new(position, velocity),
+            p: Matrix2::new(position_sigma * position_sigma, 0.0, 0.0, velocity_sigma * velocity_sigma),
+            time_ns,
+            wrap,
+            history: None,
+        }
+    }
+
+    /// Keeps every step from now on, for [`crate::tracking::smooth_detections`].
+    pub(crate) fn record(&mut self) {
+        let first = AxisStep {
+            time_ns: self.time_ns,
+            f: Matrix2::identity(),
+            prior_x: self.x,
+            prior_p: self.p,
+            post_x: self.x,
+            post_p: self.p,
+        };
+        self.history = Some(vec![first]);
+    }
+
+    pub(crate) fn take_history(&mut self) -> Vec<AxisStep> {
+        self.history.take().unwrap_or_default()
+    }
+
+    /// The state to go back to if a tentative step is refused.
+    pub(crate) fn snapshot(&self) -> Snapshot {
+        Snapshot { x: self.x, p: self.p, time_ns: self.time_ns, steps: self.history.as_ref().map_or(0, Vec::len) }
+    }
+
+    /// Back to `snapshot`, forgetting the steps recorded since.
+    pub(crate) fn restore(&mut self, snapshot: Snapshot) {
+        self.x = snapshot.x;
+        self.p = snapshot.p;
+        self.time_ns = snapshot.time_ns;
+        if let Some(h) = &mut self.history {
+            h.truncate(snapshot.steps);
+        }
+    }
+
+    /// Time of the estimate (the capture time of the last measurement).
+    pub fn time_ns(&self) -> TimeNs {
+        self.time_ns
+    }
+
+    /// Position estimate.
+    pub fn position(&self) -> f64 {
+        self.x[0]
+    }
+
+    /// Velocity estimate, per second.
+    pub fn velocity(&self) -> f64 {
+        self.x[1]
+    }
+
+    /// One-sigma position uncertainty.
+    pub fn position_sigma(&self) -> f64 {
+        libm::sqrt(self.p[(0, 0)].max(0.0))
+    }
+
+    /// One-sigma velocity uncertainty.
+    pub fn velocity_sigma(&self) -> f64 {
+        libm::sqrt(self.p[(1, 1)].max(0.0))
+    }
+
+    /// The estimate carried to `time_ns` by the constant-velocity model, without changing the filter:
+    /// (position, velocity, position variance).
+    pub fn predicted(&self, time_ns: TimeNs, accel_sigma: f64) -> (f64, f64, f64) {
+        let model = ConstantVelocity::new(seconds_between(self.time_ns, time_ns), accel_sigma);
+        let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
+        let pos = if self.wrap { wrap_angle(prior.state()[0]) } else { prior.state()[0] };
+        (pos, prior.state()[1], prior.covariance()[(0, 0)])
+    }
+
+    /// Innovation (measurement minus prediction, wrapped for angles) and its variance, for a
+    /// measurement `z` with one-sigma `sigma` at `time_ns`.
+    pub fn innovation(&self, time_ns: TimeNs, accel_sigma: f64, z: f64, sigma: f64) -> (f64, f64) {
+        let (pos, _, var) = self.predicted(time_ns, accel_sigma);
+        let nu = if self.wrap { wrap_angle(z - pos) } else { z - pos };
+        (nu, var + sigma * sigma)
+    }
+
+    /// Carries the filter to `time_ns` (a prior), shifted by a known control effect
+    /// (`d_position`, `d_velocity`) such as the ball's friction.
+    pub fn predict_to(&mut self, time_ns: TimeNs, accel_sigma: f64, d_position: f64, d_velocity: f64) {
+        let model = ConstantVelocity::new(seconds_between(self.time_ns, time_ns), accel_sigma);
+        let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
+        let mut x = prior.state() + Vector2::new(d_position, d_velocity);
+        if self.wrap {
+            x[0] = wrap_angle(x[0]);
+        }
+        if x.iter().all(|v| v.is_finite()) && prior.covariance().iter().all(|v| v.is_finite()) {
+            self.x = x;
+            self.p = *prior.covariance();
+            self.time_ns = time_ns;
+            if let Some(h) = &mut self.history {
+                h.push(AxisStep {
+                    time_ns,
+                    f: model.f,
+                    prior_x: self.x,
+                    prior_p: self.p,
+                    post_x: self.x,
+                    post_p: self.p,
+                });
+            }
+        }
+    }
+
+    /// Adds variance to the velocity (a kick or a collision: the model no longer holds).
+    pub fn loosen_velocity(&mut self, velocity_sigma: f64) {
+        if velocity_sigma.is_finite() {
+            self.p[(1, 1)] += velocity_sigma * velocity_sigma;
+            if let Some(step) = self.history.as_mut().and_then(|h| h.last_mut()) {
+                step.prior_p = self.p;
+                step.post_p = self.p;
+            }
+        }
+    }
+
+    /// Updates the filter (already carried to the measurement's time) with position `z` of one-sigma `sigma`.
+    pub fn update(&mut self, z: f64, sigma: f64) -> Result<(), FilterRejection> {
+        if !z.is_finite() || !sigma.is_finite() || sigma <= 0.0 {
+            return Err(FilterRejection::NonFinite);
+        }
+        // An angle is unwrapped next to the prediction, so the innovation the crate forms is the short way round.
+        let z = if self.wrap { self.x[0] + wrap_angle(z - self.x[0]) } else { z };
+        let prior = StateAndCovariance::new(self.x, self.p);
+        let post = PositionObservation::new(sigma)
+            .update(&prior, &Vector1::new(z), CovarianceUpdateMethod::JosephForm)
+            .map_err(|_| FilterRejection::Degenerate)?;
+        let mut x = *post.state();
+        let p = post.covariance().symmetric_part();
+        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
+            return Err(FilterRejection::Degenerate);
+        }
+        if self.wrap {
+            x[0] = wrap_angle(x[0]);
+        }
+        self.x = x;
+        self.p = p;
+        if let Some(step) = self.history.as_mut().and_then(|h| h.last_mut()) {
+            step.post_x = x;
+            step.post_p = p;
+        }
+        Ok(())
+    }
+}
+
+/// The Rauch–Tung–Striebel backward pass over one axis's recorded steps:
+/// the smoothed (state, covariance) at every step, in time order.
+pub(crate) fn smooth_axis(steps: &[AxisStep], wrap: bool) -> Vec<(Vector2<f64>, Matrix2<f64>)> {
+    let n = steps.len();
+    let mut out: Vec<(Vector2<f64>, Matrix2<f64>)> = steps.iter().map(|s| (s.post_x, s.post_p)).collect();
+    if n < 2 {
+        return out;
+    }
+    for k in (0..n - 1).rev() {
+        let next = &steps[k + 1];
+        let Some(prior_inv) = next.prior_p.try_inverse() else { continue };
+        let gain = steps[k].post_p * next.f.transpose() * prior_inv;
+        let mut residual = out[k + 1].0 - next.prior_x;
+        if wrap {
+            residual[0] = wrap_angle(residual[0]);
+        }
+        let mut x = steps[k].post_x + gain * residual;
+        let p = steps[k].post_p + gain * (out[k + 1].1 - next.prior_p) * gain.transpose();
+        if wrap {
+            x[0] = wrap_angle(x[0]);
+        }
+        if x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+            out[k] = (x, p.symmetric_part());
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SeededRng;
+    use proptest::prelude::*;
+    use std::f64::consts::PI;
+
+    const FRAME: TimeNs = TimeNs(16_666_667);
+
+    /// Converges on a constant velocity from noisy positions: position and velocity errors end small.
+    #[test]
+    fn converges_on_constant_velocity() {
+        let mut rng = SeededRng::new(1, 0);
+        let mut f = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 100.0, 2000.0, false);
+        let mut t = TimeNs::ZERO;
+        for k in 1..240 {
+            t = t + FRAME;
+            let truth = 1200.0 * t.as_secs_f64();
+            f.predict_to(t, 1000.0, 0.0, 0.0);
+            f.update(truth + rng.gaussian(1.3), 1.3).unwrap();
+            if k > 120 {
+                assert!((f.position() - truth).abs() < 4.0, "position {} vs {truth}", f.position());
+                assert!((f.velocity() - 1200.0).abs() < 100.0, "velocity {}", f.velocity());
+            }
+        }
+    }
+
+    /// A heading that turns through ±π stays continuous: the filter never swings the long way round.
+    #[test]
+    fn heading_wraps_around_pi() {
+        let mut f = AxisFilter::new(TimeNs::ZERO, 3.0, 2.0, 0.01, 0.1, true);
+        let mut t = TimeNs::ZERO;
+        for _ in 0..120 {
+            t = t + FRAME;
+            let truth = wrap_angle(3.0 + 2.0 * t.as_secs_f64());
+            f.predict_to(t, 5.0, 0.0, 0.0);
+            f.update(truth, 0.01).unwrap();
+            assert!(wrap_angle(f.position() - truth).abs() < 0.02, "{} vs {truth}", f.position());
+            assert!(f.position() > -PI && f.position() <= PI);
+            assert!((f.velocity() - 2.0).abs() < 0.5, "turn rate {}", f.velocity());
+        }
+    }
+
+    /// A NaN or infinite measurement is refused and leaves the filter as it was.
+    #[test]
+    fn nan_measurement_never_poisons() {
+        let mut f = AxisFilter::new(TimeNs::ZERO, 10.0, 1.0, 1.0, 1.0, false);
+        f.predict_to(FRAME, 100.0, 0.0, 0.0);
+        let before = (f.position(), f.velocity(), f.position_sigma());
+        assert_eq!(f.update(f64::NAN, 1.0), Err(FilterRejection::NonFinite));
+        assert_eq!(f.update(f64::INFINITY, 1.0), Err(FilterRejection::NonFinite));
+        assert_eq!(f.update(1.0, f64::NAN), Err(FilterRejection::NonFinite));
+        assert_eq!(before, (f.position(), f.velocity(), f.position_sigma()));
+        f.predict_to(TimeNs(i64::MAX), f64::NAN, 0.0, 0.0);
+        assert!(f.position().is_finite() && f.position_sigma().is_finite());
+    }
+
+    /// The smoother's estimates are closer to the truth than the forward filter's.
+    #[test]
+    fn smoothing_beats_filtering() {
+        let mut rng = SeededRng::new(3, 0);
+        let mut f = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 100.0, 2000.0, false);
+        f.record();
+        let (mut t, mut filtered_sq) = (TimeNs::ZERO, 0.0);
+        let mut truths = vec![0.0];
+        for _ in 1..200 {
+            t = t + FRAME;
+            let truth = 500.0 * t.as_secs_f64() + 300.0 * libm::sin(3.0 * t.as_secs_f64());
+            f.predict_to(t, 3000.0, 0.0, 0.0);
+            f.update(truth + rng.gaussian(2.0), 2.0).unwrap();
+            filtered_sq += (f.position() - truth).powi(2);
+            truths.push(truth);
+        }
+        let smoothed = smooth_axis(&f.take_history(), false);
+        let smoothed_sq: f64 = smoothed.iter().zip(&truths).skip(1).map(|(s, t)| (s.0[0] - t).powi(2)).sum();
+        assert!(smoothed_sq < 0.7 * filtered_sq, "smoothed {smoothed_sq} vs filtered {filtered_sq}");
+    }
+
+    proptest! {
+        /// Whatever finite or non-finite numbers arrive, the state stays finite and the variance non-negative.
+        #[test]
+        fn never_poisoned(zs in proptest::collection::vec(prop_oneof![any::<f64>(), -1e4..1e4f64], 1..40),
+                          gaps in proptest::collection::vec(0i64..200_000_000, 40)) {
+            let mut f = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 10.0, 100.0, true);
+            let mut t = TimeNs::ZERO;
+            for (z, gap) in zs.iter().zip(&gaps) {
+                t = t + TimeNs(*gap);
+                let mut g = f.clone();
+                g.predict_to(t, 10.0, 0.0, 0.0);
+                if g.update(*z, 0.01).is_ok() {
+                    f = g;
+                }
+                prop_assert!(f.position().is_finite() && f.velocity().is_finite());
+                prop_assert!(f.position_sigma().is_finite());
+                prop_assert!(f.position() > -PI - 1e-12 && f.position() <= PI + 1e-12);
+            }
+        }
+
+        /// Wrapping keeps an angle's direction and lands in (-π, π].
+        #[test]
+        fn wrap_keeps_direction(a in -100.0..100.0f64) {
+            let w = wrap_angle(a);
+            prop_assert!(w > -PI && w <= PI);
+            prop_assert!((libm::sin(w) - libm::sin(a)).abs() < 1e-9 && (libm::cos(w) - libm::cos(a)).abs() < 1e-9);
+        }
+    }
+}

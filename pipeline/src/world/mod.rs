@@ -1,0 +1,387 @@
+//! The predictive world model: the tracker's filtered tracks carried to the
+//! tick time. Every detection is late (capture to processing); the AI wants
+//! the world as it is *now*.
+//!
+//! [`WorldModel`] owns a [`Tracker`]. At each tick,
+//! [`predict`](WorldModel::predict) extrapolates every track from the
+//! capture time of its last detection to `now_ns`: opponents at their
+//! observed velocity; our own robots by the commands they were sent since
+//! ([`on_commands`](WorldModel::on_commands)), reached under the robots'
+//! acceleration limits; the ball sliding then rolling, bouncing off the walls
+//! and robots, or carried on a dribbler. It reports uncertainties, ages,
+//! which cameras saw what, who has the ball, and which cameras have stalled.
+//!
+//! ```
+//! use pipeline::world::{WorldConfig, WorldModel};
+//! use pipeline::{Detections, FieldGeometry, RobotCommand, RobotCommands, RobotDetection, Team, TimeNs};
+//!
+//! let mut world = WorldModel::new(WorldConfig::new(Team::Blue, FieldGeometry::small_2005()));
+//! for k in 0..10u32 {
+//!     let robot = RobotDetection {
+//!         team: Team::Blue, robot_id: 3, x_mm: 100.0, y_mm: 0.0, heading_rad: 0.0,
+//!         confidence: 1.0, image_x_px: 0.0, image_y_px: 0.0,
+//!     };
+//!     let capture_ns = TimeNs(i64::from(k) * 16_666_667);
+//!     world.on_detections(&Detections { camera_id: 0, frame_seq: k, capture_ns, blobs: vec![], robots: vec![robot], balls: vec![] });
+//! }
+//! // Told to drive forward at 1 m/s from the last frame on:
+//! let command = RobotCommand {
+//!     robot_id: 3, forward_mm_per_s: 1000.0, left_mm_per_s: 0.0, omega_rad_per_s: 0.0,
+//!     kick_mm_per_s: 0.0, dribble: false, path: vec![],
+//! };
+//! world.on_commands(&RobotCommands { now_ns: TimeNs(150_000_000), commands: vec![command] });
+//! let state = world.predict(TimeNs(200_000_000));
+//! let me = &state.robots[0];
+//! assert!(me.x_mm > 100.5 && me.vx_mm_per_s > 100.0, "{me:?}");
+//! assert_eq!(world.counters().births, 1);
+//! ```
+
+mod ball;
+
+use crate::tracking::{BallTrack, RobotTrack, Tracker, TrackingConfig, TrackingCounters, seconds_between, wrap_angle};
+use crate::{BallState, Detections, FieldGeometry, Possession, RobotCommands, RobotState, Team, TimeNs, WorldState};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, VecDeque};
+
+/// The robots' build and limits, as the world model predicts them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotLimits {
+    /// Radius of the body, millimetres.
+    pub radius_mm: f64,
+    /// Centre to the flat front (the dribbler), millimetres.
+    pub front_mm: f64,
+    /// Top speed, millimetres per second.
+    pub max_speed_mm_per_s: f64,
+    /// Acceleration limit, millimetres per second squared.
+    pub max_accel_mm_per_s2: f64,
+    /// Top turn rate, radians per second.
+    pub max_omega_rad_per_s: f64,
+    /// Angular acceleration limit, radians per second squared.
+    pub max_alpha_rad_per_s2: f64,
+}
+
+impl Default for RobotLimits {
+    /// The seed's robots (the simulator's small-2005 preset).
+    fn default() -> RobotLimits {
+        RobotLimits {
+            radius_mm: 90.0,
+            front_mm: 73.0,
+            max_speed_mm_per_s: 2000.0,
+            max_accel_mm_per_s2: 3000.0,
+            max_omega_rad_per_s: 8.0,
+            max_alpha_rad_per_s2: 40.0,
+        }
+    }
+}
+
+/// The ball's build, for its predicted bounces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BallBuild {
+    /// Radius, millimetres.
+    pub radius_mm: f64,
+    /// Share of normal speed kept off a wall.
+    pub wall_restitution: f64,
+    /// Share of normal speed kept off a robot.
+    pub robot_restitution: f64,
+}
+
+impl Default for BallBuild {
+    fn default() -> BallBuild {
+        BallBuild { radius_mm: 21.5, wall_restitution: 0.6, robot_restitution: 0.35 }
+    }
+}
+
+/// Everything the world model needs to know.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldConfig {
+    /// Our team: its robots are predicted from the commands they were sent.
+    pub our_team: Team,
+    /// The field (walls for the ball's bounces, limits for absurd detections).
+    pub field: FieldGeometry,
+    /// Filters and gates.
+    pub tracking: TrackingConfig,
+    /// Robot build and limits.
+    pub robot: RobotLimits,
+    /// Ball build.
+    pub ball: BallBuild,
+    /// A command older than this is no longer obeyed (the firmware's link timeout).
+    pub command_timeout_ns: TimeNs,
+    /// From sending a command to the robot acting on it.
+    pub command_latency_ns: TimeNs,
+    /// A camera without a frame for this long is stale.
+    pub stale_camera_ns: TimeNs,
+    /// Gap between a robot's front and the ball within which the robot has it, millimetres.
+    pub possession_gap_mm: f64,
+}
+
+impl WorldConfig {
+    /// Defaults for the seed's robots and the simulator's vision, with `our_team` on `field`.
+    pub fn new(our_team: Team, field: FieldGeometry) -> WorldConfig {
+        WorldConfig {
+            our_team,
+            field,
+            tracking: TrackingConfig::default(),
+            robot: RobotLimits::default(),
+            ball: BallBuild::default(),
+            command_timeout_ns: TimeNs::from_millis(250),
+            command_latency_ns: TimeNs::ZERO,
+            stale_camera_ns: TimeNs::from_millis(200),
+            possession_gap_mm: 50.0,
+        }
+    }
+}
+
+/// A command as the world model keeps it: field-independent robot frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sent {
+    at_ns: TimeNs,
+    forward_mm_per_s: f64,
+    left_mm_per_s: f64,
+    omega_rad_per_s: f64,
+}
+
+/// Commands older than this are forgotten.
+const COMMAND_MEMORY_NS: i64 = 2_000_000_000;
+/// Integration step of the predictions, seconds (the simulator's physics step).
+const PREDICT_STEP_S: f64 = 0.001;
+
+/// The tracked world and its prediction to the tick time.
+#[derive(Debug, Clone)]
+pub struct WorldModel {
+    config: WorldConfig,
+    tracker: Tracker,
+    commands: BTreeMap<u8, VecDeque<Sent>>,
+}
+
+impl WorldModel {
+    /// An empty world.
+    pub fn new(config: WorldConfig) -> WorldModel {
+        let tracker = Tracker::new(config.tracking.clone(), config.field.clone());
+        WorldModel { config, tracker, commands: BTreeMap::new() }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WorldConfig {
+        &self.config
+    }
+
+    /// The tracker underneath (tracks at their own times, camera offsets).
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// Everything refused or repaired so far.
+    pub fn counters(&self) -> &TrackingCounters {
+        self.tracker.counters()
+    }
+
+    /// Takes one camera frame's detections.
+    pub fn on_detections(&mut self, d: &Detections) {
+        self.tracker.on_detections(d);
+    }
+
+    /// The commands just sent to our robots (robot frame: forward and left), in force from
+    /// `commands.now_ns` plus the command latency.
+    pub fn on_commands(&mut self, commands: &RobotCommands) {
+        let at_ns = commands.now_ns + self.config.command_latency_ns;
+        for c in &commands.commands {
+            let finite = c.forward_mm_per_s.is_finite() && c.left_mm_per_s.is_finite() && c.omega_rad_per_s.is_finite();
+            if !finite {
+                continue;
+            }
+            let sent = self.commands.entry(c.robot_id).or_default();
+            // Time only moves forward; a command stamped earlier than the last replaces nothing before it.
+            if sent.back().is_some_and(|s| s.at_ns > at_ns) {
+                continue;
+            }
+            sent.push_back(Sent {
+                at_ns,
+                forward_mm_per_s: c.forward_mm_per_s,
+                left_mm_per_s: c.left_mm_per_s,
+                omega_rad_per_s: c.omega_rad_per_s,
+            });
+            while sent.len() > 2 && sent.get(1).is_some_and(|s| at_ns.0 - s.at_ns.0 > COMMAND_MEMORY_NS) {
+                sent.pop_front();
+            }
+        }
+    }
+
+    /// Cameras without a frame for longer than the stale time at `now_ns`, sorted.
+    pub fn stale_camera_ids(&self, now_ns: TimeNs) -> Vec<u8> {
+        let limit = self.config.stale_camera_ns.0;
+        self.tracker.camera_capture_ns().filter(|(_, t)| now_ns.0 - t.0 > limit).map(|(id, _)| id).collect()
+    }
+
+    fn alive(&self, time_ns: TimeNs, now_ns: TimeNs) -> bool {
+        now_ns.0 - time_ns.0 <= self.config.tracking.track_timeout_ns.0
+    }
+
+    /// The world predicted to `now_ns`.
+    pub fn predict(&self, now_ns: TimeNs) -> WorldState {
+        let robots: Vec<RobotState> = self
+            .tracker
+            .robots()
+            .filter(|t| self.alive(t.time_ns(), now_ns))
+            .map(|t| self.predict_robot(t, now_ns))
+            .collect();
+        let ball = self
+            .tracker
+            .ball()
+            .filter(|b| self.alive(b.time_ns(), now_ns))
+            .map(|b| ball::predict(b, now_ns, &self.config, &robots, &self.tracker));
+        self.state(now_ns, robots, ball)
+    }
+
+    /// The filter without prediction: every track at the capture time of its last detection
+    /// (`now_ns` is the newest capture time).
+    pub fn estimate(&self) -> WorldState {
+        let now_ns = self.tracker.latest_capture_ns().unwrap_or(TimeNs::ZERO);
+        let robots: Vec<RobotState> = self
+            .tracker
+            .robots()
+            .filter(|t| self.alive(t.time_ns(), now_ns))
+            .map(|t| self.robot_state(t, t.time_ns(), [t.x.position(), t.y.position()], None, t.heading.position()))
+            .collect();
+        let ball = self.tracker.ball().filter(|b| self.alive(b.time_ns(), now_ns)).map(|b| self.ball_state(b));
+        self.state(now_ns, robots, ball)
+    }
+
+    fn state(&self, now_ns: TimeNs, robots: Vec<RobotState>, ball: Option<BallState>) -> WorldState {
+        let possession = ball.as_ref().map_or(Possession::Free, |b| self.possession(&robots, b));
+        WorldState { now_ns, robots, ball, possession, stale_camera_ids: self.stale_camera_ids(now_ns) }
+    }
+
+    fn ball_state(&self, b: &BallTrack) -> BallState {
+        BallState {
+            x_mm: b.x.position(),
+            y_mm: b.y.position(),
+            vx_mm_per_s: b.x.velocity(),
+            vy_mm_per_s: b.y.velocity(),
+            position_sigma_mm: libm::sqrt((b.x.position_sigma().powi(2) + b.y.position_sigma().powi(2)) / 2.0),
+            age_ns: TimeNs::ZERO,
+            seen_by_cameras: b.seen_by(self.config.tracking.seen_window_ns),
+        }
+    }
+
+    /// A track as a state at `now_ns` with the given position, velocity (filter's if `None`) and heading.
+    fn robot_state(
+        &self,
+        t: &RobotTrack,
+        now_ns: TimeNs,
+        pos: [f64; 2],
+        motion: Option<([f64; 2], f64)>,
+        heading_rad: f64,
+    ) -> RobotState {
+        let c = &self.config.tracking;
+        let (_, _, var_x) = t.x.predicted(now_ns, c.robot_accel_sigma_mm_per_s2);
+        let (_, _, var_y) = t.y.predicted(now_ns, c.robot_accel_sigma_mm_per_s2);
+        let (_, _, var_h) = t.heading.predicted(now_ns, c.robot_alpha_sigma_rad_per_s2);
+        let (vel, omega) = motion.unwrap_or(([t.x.velocity(), t.y.velocity()], t.heading.velocity()));
+        RobotState {
+            team: t.team,
+            robot_id: t.robot_id,
+            x_mm: pos[0],
+            y_mm: pos[1],
+            heading_rad: wrap_angle(heading_rad),
+            vx_mm_per_s: vel[0],
+            vy_mm_per_s: vel[1],
+            omega_rad_per_s: omega,
+            position_sigma_mm: libm::sqrt((var_x + var_y).max(0.0) / 2.0),
+            heading_sigma_rad: libm::sqrt(var_h.max(0.0)),
+            age_ns: TimeNs((now_ns.0 - t.time_ns().0).max(0)),
+            seen_by_cameras: t.seen_by(c.seen_window_ns),
+        }
+    }
+
+    fn predict_robot(&self, t: &RobotTrack, now_ns: TimeNs) -> RobotState {
+        let dt = seconds_between(t.time_ns(), now_ns);
+        let ours = t.team == self.config.our_team;
+        let sent = self.commands.get(&t.robot_id).filter(|s| ours && !s.is_empty());
+        match sent {
+            Some(sent) if dt > 0.0 => {
+                let (pos, vel, heading, omega) = self.drive(t, now_ns, sent);
+                self.robot_state(t, now_ns, pos, Some((vel, omega)), heading)
+            }
+            _ => {
+                let pos = [t.x.position() + t.x.velocity() * dt, t.y.position() + t.y.velocity() * dt];
+                let heading = t.heading.position() + t.heading.velocity() * dt;
+                self.robot_state(t, now_ns, pos, None, heading)
+            }
+        }
+    }
+
+    /// Our robot from its last detection to `now_ns`: each command in force, reached under the limits.
+    fn drive(&self, t: &RobotTrack, now_ns: TimeNs, sent: &VecDeque<Sent>) -> ([f64; 2], [f64; 2], f64, f64) {
+        let lim = &self.config.robot;
+        let (mut px, mut py) = (t.x.position(), t.y.position());
+        let (mut vx, mut vy) = (t.x.velocity(), t.y.velocity());
+        let (mut heading, mut omega) = (t.heading.position(), t.heading.velocity());
+        let mut at = t.time_ns();
+        let step_ns = (PREDICT_STEP_S * 1e9) as i64;
+        while at < now_ns {
+            let h_ns = step_ns.min(now_ns.0 - at.0);
+            let h = h_ns as f64 * 1e-9;
+            // The command in force during this step: the newest sent before it, unless the link timed out.
+            let in_force = sent.iter().rev().find(|s| s.at_ns <= at);
+            let (fwd, left, w) = match in_force {
+                Some(s) if at.0 - s.at_ns.0 <= self.config.command_timeout_ns.0 => {
+                    (s.forward_mm_per_s, s.left_mm_per_s, s.omega_rad_per_s)
+                }
+                Some(_) => (0.0, 0.0, 0.0),
+                // Nothing sent before this moment: the observed motion goes on.
+                None => {
+                    px += vx * h;
+                    py += vy * h;
+                    heading += omega * h;
+                    at = TimeNs(at.0 + h_ns);
+                    continue;
+                }
+            };
+            let (mut tx, mut ty) = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
+            let (s, c) = (libm::sin(heading), libm::cos(heading));
+            (tx, ty) = (c * tx - s * ty, s * tx + c * ty);
+            let (dvx, dvy) = clamp_norm(tx - vx, ty - vy, lim.max_accel_mm_per_s2 * h);
+            vx += dvx;
+            vy += dvy;
+            let w_target = w.clamp(-lim.max_omega_rad_per_s, lim.max_omega_rad_per_s);
+            omega += (w_target - omega).clamp(-lim.max_alpha_rad_per_s2 * h, lim.max_alpha_rad_per_s2 * h);
+            px += vx * h;
+            py += vy * h;
+            heading += omega * h;
+            at = TimeNs(at.0 + h_ns);
+        }
+        ([px, py], [vx, vy], wrap_angle(heading), omega)
+    }
+
+    /// The robot nearest the ball with the ball at its front within the gap; contested if robots of
+    /// both teams have it there.
+    fn possession(&self, robots: &[RobotState], ball: &BallState) -> Possession {
+        let lim = &self.config.robot;
+        let reach = lim.front_mm + self.config.ball.radius_mm + self.config.possession_gap_mm;
+        let mut holders: Vec<(f64, Team, u8)> = robots
+            .iter()
+            .filter_map(|r| {
+                let (dx, dy) = (ball.x_mm - r.x_mm, ball.y_mm - r.y_mm);
+                let (s, c) = (libm::sin(r.heading_rad), libm::cos(r.heading_rad));
+                let (fwd, side) = (c * dx + s * dy, -s * dx + c * dy);
+                // In front of the dribbler: ahead of the flat face and within its width (plus the ball).
+                let front = fwd > 0.0 && fwd <= reach && side.abs() <= lim.radius_mm * 0.8;
+                front.then(|| (libm::hypot(dx, dy), r.team, r.robot_id))
+            })
+            .collect();
+        holders.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+        match holders.first() {
+            None => Possession::Free,
+            Some(first) if holders.iter().any(|h| h.1 != first.1) => Possession::Contested,
+            Some(&(_, team, robot_id)) => Possession::Robot { team, robot_id },
+        }
+    }
+}
+
+fn clamp_norm(x: f64, y: f64, max: f64) -> (f64, f64) {
+    let n = libm::hypot(x, y);
+    if n > max && n > 0.0 { (x * max / n, y * max / n) } else { (x, y) }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,361 @@
+//! The tracker and world model driven by synthetic detection frames.
+
+use super::*;
+use crate::{BallDetection, RobotCommand, RobotDetection, SeededRng, tracking};
+
+const FRAME_NS: i64 = 16_666_667;
+
+fn robot(team: Team, robot_id: u8, x_mm: f64, y_mm: f64, heading_rad: f64) -> RobotDetection {
+    RobotDetection { team, robot_id, x_mm, y_mm, heading_rad, confidence: 1.0, image_x_px: 0.0, image_y_px: 0.0 }
+}
+
+fn ball(x_mm: f64, y_mm: f64) -> BallDetection {
+    BallDetection { x_mm, y_mm, confidence: 1.0, area_px: 0, image_x_px: 0.0, image_y_px: 0.0 }
+}
+
+fn frame(camera_id: u8, k: u32, robots: Vec<RobotDetection>, balls: Vec<BallDetection>) -> Detections {
+    Detections { camera_id, frame_seq: k, capture_ns: TimeNs(i64::from(k) * FRAME_NS), blobs: vec![], robots, balls }
+}
+
+fn world() -> WorldModel {
+    WorldModel::new(WorldConfig::new(Team::Blue, FieldGeometry::small_2005()))
+}
+
+/// A robot is born after a few frames, and dies after the timeout without detections.
+#[test]
+fn birth_needs_consistent_frames_and_death_follows_silence() {
+    let mut w = world();
+    for k in 0..2 {
+        w.on_detections(&frame(0, k, vec![robot(Team::Yellow, 2, 0.0, 0.0, 0.0)], vec![]));
+    }
+    assert!(w.predict(TimeNs(2 * FRAME_NS)).robots.is_empty());
+    w.on_detections(&frame(0, 2, vec![robot(Team::Yellow, 2, 0.0, 0.0, 0.0)], vec![]));
+    assert_eq!(w.predict(TimeNs(3 * FRAME_NS)).robots.len(), 1);
+    // Frames keep coming without the robot: after a second it is gone.
+    for k in 3..80 {
+        w.on_detections(&frame(0, k, vec![], vec![]));
+    }
+    assert!(w.predict(TimeNs(80 * FRAME_NS)).robots.is_empty());
+    assert_eq!((w.counters().births, w.counters().deaths), (1, 1));
+}
+
+/// NaN, infinite and absurd detections are counted and never reach a filter.
+#[test]
+fn nan_and_absurd_detections_are_refused() {
+    let mut w = world();
+    for k in 0..10 {
+        w.on_detections(&frame(0, k, vec![robot(Team::Blue, 1, 500.0, 0.0, 0.0)], vec![ball(0.0, 0.0)]));
+    }
+    let bad = vec![
+        robot(Team::Blue, 1, f64::NAN, 0.0, 0.0),
+        robot(Team::Blue, 2, 0.0, f64::INFINITY, 0.0),
+        robot(Team::Blue, 3, 1e9, 0.0, 0.0),
+        robot(Team::Blue, 40, 0.0, 0.0, 0.0),
+        robot(Team::Yellow, 1, 0.0, 0.0, f64::NAN),
+    ];
+    w.on_detections(&frame(0, 10, bad, vec![ball(f64::NAN, 0.0), ball(-1e12, 0.0)]));
+    let c = w.counters();
+    assert_eq!((c.non_finite, c.absurd), (4, 3), "{c:?}");
+    let s = w.predict(TimeNs(12 * FRAME_NS));
+    let r = &s.robots[0];
+    assert!((r.x_mm - 500.0).abs() < 1.0 && r.position_sigma_mm.is_finite(), "{r:?}");
+    assert!(s.ball.is_some_and(|b| b.x_mm.abs() < 1.0));
+}
+
+/// A frame delivered twice is used once; a frame older than the camera's last is dropped.
+#[test]
+fn duplicate_and_out_of_order_frames_are_ignored() {
+    let mut w = world();
+    for k in 0..10 {
+        let f = frame(0, k, vec![robot(Team::Blue, 1, 10.0 * f64::from(k), 0.0, 0.0)], vec![]);
+        w.on_detections(&f);
+        w.on_detections(&f);
+    }
+    // Frame 4 again but with another number, and far off: older than frame 9, so dropped.
+    let mut late = frame(0, 4, vec![robot(Team::Blue, 1, 900.0, 0.0, 0.0)], vec![]);
+    late.frame_seq = 1000;
+    w.on_detections(&late);
+    let c = w.counters().clone();
+    assert_eq!((c.duplicate_frames, c.out_of_order_frames, c.outliers), (10, 1, 0), "{c:?}");
+    let r = &w.predict(TimeNs(9 * FRAME_NS)).robots[0];
+    assert!((r.x_mm - 90.0).abs() < 2.0, "{r:?}");
+}
+
+/// Another camera's frame that arrives after a newer one is carried forward along the track and used;
+/// one too old is dropped and counted.
+#[test]
+fn slightly_late_frames_from_another_camera_are_used() {
+    let mut w = world();
+    for k in 0..20u32 {
+        let x = 12.0 * f64::from(k);
+        w.on_detections(&frame(0, k, vec![robot(Team::Blue, 1, x, 0.0, 0.0)], vec![]));
+    }
+    // Camera 1 sees it at frame 18's time, delivered after frame 19.
+    let mut late = frame(1, 18, vec![robot(Team::Blue, 1, 12.0 * 18.0, 0.0, 0.0)], vec![]);
+    w.on_detections(&late);
+    late.frame_seq = 2;
+    late.capture_ns = TimeNs(2 * FRAME_NS);
+    w.on_detections(&late);
+    let c = w.counters();
+    assert_eq!((c.reordered_detections, c.late_detections, c.outliers), (1, 0, 0), "{c:?}");
+    // Camera 1's order is its own: frame 2 is older than its frame 18.
+    assert_eq!(c.out_of_order_frames, 1);
+    let r = &w.predict(TimeNs(19 * FRAME_NS)).robots[0];
+    assert!((r.x_mm - 12.0 * 19.0).abs() < 1.0 && (r.vx_mm_per_s - 720.0).abs() < 30.0, "{r:?}");
+}
+
+/// The filtered velocity of a robot at constant velocity converges, and the prediction to now
+/// extrapolates it.
+#[test]
+fn filter_converges_and_predicts_constant_velocity() {
+    let mut w = world();
+    let mut rng = SeededRng::new(5, 1);
+    for k in 0..120u32 {
+        let t = f64::from(k) * FRAME_NS as f64 * 1e-9;
+        let (x, y) = (-1000.0 + 800.0 * t, 300.0 - 400.0 * t);
+        let r = robot(Team::Yellow, 4, x + rng.gaussian(1.3), y + rng.gaussian(1.3), 1.0 + rng.gaussian(0.01));
+        w.on_detections(&frame(0, k, vec![r], vec![]));
+    }
+    let now = TimeNs(119 * FRAME_NS + 40_000_000);
+    let t = now.as_secs_f64();
+    let r = &w.predict(now).robots[0];
+    assert!((r.vx_mm_per_s - 800.0).abs() < 80.0 && (r.vy_mm_per_s + 400.0).abs() < 80.0, "{r:?}");
+    assert!((r.x_mm - (-1000.0 + 800.0 * t)).abs() < 5.0 && (r.y_mm - (300.0 - 400.0 * t)).abs() < 5.0, "{r:?}");
+    assert!((r.heading_rad - 1.0).abs() < 0.05 && r.age_ns == TimeNs::from_millis(40));
+}
+
+/// A heading turning through ±π is tracked continuously.
+#[test]
+fn heading_wraps_at_pi() {
+    let mut w = world();
+    for k in 0..90u32 {
+        let h = tracking::wrap_angle(2.5 + 3.0 * f64::from(k) * FRAME_NS as f64 * 1e-9);
+        w.on_detections(&frame(0, k, vec![robot(Team::Yellow, 0, 0.0, 0.0, h)], vec![]));
+    }
+    let r = &w.predict(TimeNs(89 * FRAME_NS)).robots[0];
+    let truth = tracking::wrap_angle(2.5 + 3.0 * 89.0 * FRAME_NS as f64 * 1e-9);
+    assert!(tracking::wrap_angle(r.heading_rad - truth).abs() < 0.02 && (r.omega_rad_per_s - 3.0).abs() < 0.2, "{r:?}");
+    assert_eq!(w.counters().outliers, 0);
+}
+
+/// A robot crossing from camera 0 to camera 1, whose detections sit 12 mm apart, does not jump at the seam
+/// once the offset is learned from the overlap.
+#[test]
+fn seam_crossing_with_camera_offset_has_no_jump() {
+    let mut w = world();
+    let offset = [8.0, -9.0];
+    let seen = |cam: u8, x: f64| if cam == 0 { x < 300.0 } else { x > -300.0 };
+    // A robot parked in the overlap teaches the offset while robot 1 drives across at 1 m/s.
+    let (mut k, mut worst, mut last_err): (u32, f64, Option<(f64, f64)>) = (0, 0.0, None);
+    let mut rng = SeededRng::new(9, 2);
+    for step in 0..400u32 {
+        let t = f64::from(step) * FRAME_NS as f64 * 1e-9 / 2.0;
+        let x1 = -1500.0 + 1000.0 * t;
+        for cam in [0u8, 1] {
+            if step % 2 != u32::from(cam) {
+                continue;
+            }
+            let shift = if cam == 1 { offset } else { [0.0, 0.0] };
+            let mut robots =
+                vec![robot(Team::Blue, 0, 50.0 + shift[0] + rng.gaussian(1.3), shift[1] + rng.gaussian(1.3), 0.0)];
+            if seen(cam, x1) {
+                robots.push(robot(
+                    Team::Blue,
+                    1,
+                    x1 + shift[0] + rng.gaussian(1.3),
+                    500.0 + shift[1] + rng.gaussian(1.3),
+                    0.0,
+                ));
+            }
+            let mut d = frame(cam, k, robots, vec![]);
+            d.capture_ns = TimeNs((t * 1e9) as i64);
+            k += 1;
+            w.on_detections(&d);
+        }
+        let est = w.estimate();
+        if let Some(r) = est.robots.iter().find(|r| r.robot_id == 1) {
+            let tr = w.tracker().robots().find(|r| r.robot_id == 1).map_or(0.0, |r| r.time_ns().as_secs_f64());
+            let truth = -1500.0 + 1000.0 * tr;
+            let err = (r.x_mm - truth - offset[0] / 2.0, r.y_mm - 500.0 - offset[1] / 2.0);
+            if let Some(prev) = last_err
+                && t > 0.5
+            {
+                worst = worst.max(libm::hypot(err.0 - prev.0, err.1 - prev.1));
+            }
+            last_err = Some(err);
+        }
+    }
+    let learned: Vec<(u8, [f64; 2])> = w.tracker().camera_offsets_mm().collect();
+    let diff = [learned[1].1[0] - learned[0].1[0], learned[1].1[1] - learned[0].1[1]];
+    assert!((diff[0] - offset[0]).abs() < 1.5 && (diff[1] - offset[1]).abs() < 1.5, "{learned:?}");
+    assert!(worst <= 5.0, "largest step of the error {worst:.2} mm");
+}
+
+/// A rolling ball is predicted to slow down at the rolling deceleration, not glide on.
+#[test]
+fn rolling_ball_prediction_decelerates() {
+    let mut w = world();
+    let decel = 350.0;
+    let at = |t: f64| (-1500.0 + 2000.0 * t - 0.5 * decel * t * t, 0.0);
+    for k in 0..60u32 {
+        let (x, y) = at(f64::from(k) * FRAME_NS as f64 * 1e-9);
+        w.on_detections(&frame(0, k, vec![], vec![ball(x, y)]));
+    }
+    let now = TimeNs(59 * FRAME_NS + 500_000_000);
+    let b = w.predict(now).ball.unwrap();
+    let (x, _) = at(now.as_secs_f64());
+    let speed = 2000.0 - decel * now.as_secs_f64();
+    assert!((b.vx_mm_per_s - speed).abs() < 25.0, "{b:?} vs {speed}");
+    assert!((b.x_mm - x).abs() < 15.0, "{} vs {x}", b.x_mm);
+}
+
+/// A ball rolling into a wall is predicted back off it, slower.
+#[test]
+fn ball_bounces_off_the_wall() {
+    let mut w = world();
+    let f = FieldGeometry::small_2005();
+    let wall = f.half_width_mm() + f.boundary_mm - 21.5;
+    for k in 0..30u32 {
+        let y = wall - 400.0 + 1500.0 * f64::from(k) * FRAME_NS as f64 * 1e-9;
+        w.on_detections(&frame(0, k, vec![], vec![ball(0.0, y)]));
+    }
+    let b = w.predict(TimeNs(29 * FRAME_NS + 300_000_000)).ball.unwrap();
+    assert!(b.vy_mm_per_s < -500.0 && b.vy_mm_per_s > -1000.0 && b.y_mm < wall, "{b:?}");
+}
+
+/// A ball rolling into a standing robot bounces back.
+#[test]
+fn ball_bounces_off_a_robot() {
+    let mut w = world();
+    for k in 0..30u32 {
+        let x = -800.0 + 1500.0 * f64::from(k) * FRAME_NS as f64 * 1e-9;
+        w.on_detections(&frame(0, k, vec![robot(Team::Yellow, 0, 0.0, 0.0, 0.0)], vec![ball(x, 0.0)]));
+    }
+    let b = w.predict(TimeNs(29 * FRAME_NS + 400_000_000)).ball.unwrap();
+    assert!(b.vx_mm_per_s < 0.0 && b.x_mm < -100.0, "{b:?}");
+}
+
+/// Our robot's prediction follows the commands it was sent after its last detection; an opponent's does not.
+#[test]
+fn commands_drive_our_robots_prediction() {
+    let mut w = world();
+    for k in 0..30u32 {
+        let robots =
+            vec![robot(Team::Blue, 1, 0.0, 0.0, std::f64::consts::FRAC_PI_2), robot(Team::Yellow, 1, 500.0, 0.0, 0.0)];
+        w.on_detections(&frame(0, k, robots, vec![]));
+    }
+    let last = TimeNs(29 * FRAME_NS);
+    let command = |robot_id| RobotCommand {
+        robot_id,
+        forward_mm_per_s: 1500.0,
+        left_mm_per_s: 0.0,
+        omega_rad_per_s: 0.0,
+        kick_mm_per_s: 0.0,
+        dribble: false,
+        path: vec![],
+    };
+    w.on_commands(&RobotCommands { now_ns: last, commands: vec![command(1)] });
+    let s = w.predict(last + TimeNs::from_millis(100));
+    let (ours, theirs) = (&s.robots[0], &s.robots[1]);
+    // Facing +y, forward is +y; 3 m/s² for 0.1 s gives 300 mm/s and 15 mm.
+    assert!((ours.vy_mm_per_s - 300.0).abs() < 5.0 && (ours.y_mm - 15.0).abs() < 1.0, "{ours:?}");
+    assert!(ours.x_mm.abs() < 0.5);
+    assert!(theirs.vx_mm_per_s.abs() < 5.0 && (theirs.x_mm - 500.0).abs() < 1.0, "{theirs:?}");
+    // After the link timeout the robot is told nothing and brakes.
+    let later = w.predict(last + TimeNs::from_millis(600));
+    assert!(later.robots[0].vy_mm_per_s.abs() < 1.0, "{:?}", later.robots[0]);
+}
+
+/// A camera that stops sending is marked stale; the other camera's robots go on; it recovers.
+#[test]
+fn stalled_camera_is_marked_and_recovers() {
+    let mut w = world();
+    for k in 0..200u32 {
+        let stalled = (60..120).contains(&k);
+        for cam in [0u8, 1] {
+            if cam == 1 && stalled {
+                continue;
+            }
+            let x = if cam == 0 { -1000.0 } else { 1000.0 };
+            w.on_detections(&frame(cam, k, vec![robot(Team::Blue, cam, x, 0.0, 0.0)], vec![]));
+        }
+        let s = w.predict(TimeNs(i64::from(k) * FRAME_NS));
+        let silent_ns = (i64::from(k) - 59) * FRAME_NS;
+        let expect: Vec<u8> = if (60..120).contains(&k) && silent_ns > 200_000_000 { vec![1] } else { vec![] };
+        assert_eq!(s.stale_camera_ids, expect, "frame {k}");
+        assert!(k < 3 || s.robots.iter().any(|r| r.robot_id == 0));
+    }
+}
+
+/// A robot with the ball at its front has it; with an opponent also at the ball, it is contested.
+#[test]
+fn possession_at_the_dribbler() {
+    let mut w = world();
+    for k in 0..10u32 {
+        w.on_detections(&frame(0, k, vec![robot(Team::Blue, 2, 0.0, 0.0, 0.0)], vec![ball(100.0, 0.0)]));
+    }
+    let s = w.predict(TimeNs(9 * FRAME_NS));
+    assert_eq!(s.possession, Possession::Robot { team: Team::Blue, robot_id: 2 });
+    for k in 10..20u32 {
+        let robots =
+            vec![robot(Team::Blue, 2, 0.0, 0.0, 0.0), robot(Team::Yellow, 5, 200.0, 0.0, std::f64::consts::PI)];
+        w.on_detections(&frame(0, k, robots, vec![ball(100.0, 0.0)]));
+    }
+    assert_eq!(w.predict(TimeNs(19 * FRAME_NS)).possession, Possession::Contested);
+}
+
+/// A detection of one id on top of another robot of the same team (a misread pattern) updates neither;
+/// a robot put down elsewhere is followed there after a few frames.
+#[test]
+fn id_confusion_and_relocation() {
+    let mut w = world();
+    for k in 0..20u32 {
+        let robots = vec![robot(Team::Blue, 1, 0.0, 0.0, 0.0), robot(Team::Blue, 2, 1000.0, 0.0, 0.0)];
+        w.on_detections(&frame(0, k, robots, vec![]));
+    }
+    // Robot 2 read as robot 1 while robot 1 is missed.
+    w.on_detections(&frame(0, 20, vec![robot(Team::Blue, 1, 1000.0, 0.0, 0.0)], vec![]));
+    assert_eq!(w.counters().id_confusions, 1);
+    let s = w.predict(TimeNs(20 * FRAME_NS));
+    assert!(s.robots[0].x_mm.abs() < 1.0 && (s.robots[1].x_mm - 1000.0).abs() < 1.0, "{s:?}");
+    for k in 21..25u32 {
+        let robots = vec![robot(Team::Blue, 1, -1500.0, 800.0, 0.0), robot(Team::Blue, 2, 1000.0, 0.0, 0.0)];
+        w.on_detections(&frame(0, k, robots, vec![]));
+    }
+    let s = w.predict(TimeNs(24 * FRAME_NS));
+    assert!((s.robots[0].x_mm + 1500.0).abs() < 2.0, "{s:?}");
+    assert_eq!(w.counters().relocations, 1);
+}
+
+/// The smoother follows the forward filter's tracks with smaller errors.
+#[test]
+fn smoothed_log_is_closer_than_the_filter() {
+    let mut rng = SeededRng::new(11, 3);
+    let truth = |t: f64| (600.0 * libm::sin(2.0 * t), 400.0 * libm::cos(1.5 * t));
+    let frames: Vec<Detections> = (0..300u32)
+        .map(|k| {
+            let (x, y) = truth(f64::from(k) * FRAME_NS as f64 * 1e-9);
+            frame(0, k, vec![robot(Team::Blue, 0, x + rng.gaussian(2.0), y + rng.gaussian(2.0), 0.0)], vec![])
+        })
+        .collect();
+    let mut w = world();
+    let mut filtered_sq = 0.0;
+    for f in &frames {
+        w.on_detections(f);
+        if let Some(r) = w.estimate().robots.first() {
+            let (x, y) = truth(f.capture_ns.as_secs_f64());
+            filtered_sq += (r.x_mm - x).powi(2) + (r.y_mm - y).powi(2);
+        }
+    }
+    let log = tracking::smooth_detections(&TrackingConfig::default(), &FieldGeometry::small_2005(), &frames);
+    assert_eq!(log.tracks.len(), 1);
+    let smoothed_sq: f64 = log.tracks[0]
+        .samples
+        .iter()
+        .map(|s| {
+            let (x, y) = truth(s.t_ns.as_secs_f64());
+            (s.x_mm - x).powi(2) + (s.y_mm - y).powi(2)
+        })
+        .sum();
+    assert!(smoothed_sq < 0.8 * filtered_sq, "smoothed {smoothed_sq:.0} vs filtered {filtered_sq:.0}");
+}
