@@ -264,6 +264,18 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// ERRT and plain RRT among 11 moving robots, against the visibility-graph optimum.
+    Planner {
+        /// Random scenes.
+        #[arg(long, default_value_t = 10_000)]
+        scenarios: u32,
+        /// Seed of the scenes and planners.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Throughput of the log writer against the bare mcap writer and a plain file.
     Recorder {
         /// Seconds of match per run.
@@ -771,6 +783,23 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         ratio
                     );
                 }
+            }
+        }
+        Command::Bench(BenchCommand::Planner { scenarios, seed, json }) => {
+            if scenarios == 0 {
+                bail!("--scenarios must be at least 1");
+            }
+            let spec = recorder::planner_bench::PlannerBenchSpec { scenarios, seed, ..Default::default() };
+            let bar = progress(u64::from(scenarios), "planning");
+            let report = recorder::planner_bench::bench_planner(&spec, |done, total| {
+                bar.set_length(total);
+                bar.set_position(done);
+            });
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{report}");
             }
         }
         Command::Bench(BenchCommand::Sim { preset, physics_seconds, json }) => {

@@ -251,3 +251,18 @@ fn eval_calibration_finds_the_knocked_cameras() {
         assert!(cam["max_field_error_at_robot_height_mm"].as_f64().unwrap() < 2.0, "{cam}");
     }
 }
+
+#[test]
+fn bench_planner_reports_both_planners_as_json() {
+    let out: serde_json::Value =
+        serde_json::from_str(&ok(&["bench", "planner", "--scenarios", "200", "--json"])).unwrap();
+    assert_eq!(out["scenarios"], 200);
+    for planner in ["errt_warm", "errt_cold", "rrt"] {
+        let p = &out[planner];
+        assert_eq!(p["colliding_paths"], 0, "{p}");
+        for key in ["median_us", "p99_us", "success_rate", "median_length_ratio", "p95_length_ratio"] {
+            assert!(p[key].is_number(), "{key} in {p}");
+        }
+    }
+    assert!(fails(&["bench", "planner", "--scenarios", "0"]).contains("--scenarios"));
+}

@@ -33,6 +33,7 @@ pub mod bench;
 pub mod calibration;
 mod error;
 mod log;
+pub mod planner_bench;
 pub mod sample;
 pub mod sim;
 

@@ -55,7 +55,7 @@ fn sanitise(p: Point2Mm) -> Point2Mm {
 /// Each plan tries, in order: the straight segment; the previous path, trimmed to where the robot
 /// now is, if the goal moved less than [`ErrtConfig::reuse_goal_tolerance_mm`] and it is still free;
 /// a tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere,
-/// after which the path is smoothed and its corners join the cache. All buffers are kept, so a
+/// after which the path's tree nodes join the cache and the path is smoothed. All buffers are kept, so a
 /// plan allocates only the path it returns.
 #[derive(Debug, Clone)]
 pub struct ErrtPlanner {
@@ -141,7 +141,7 @@ impl ErrtPlanner {
             plan.iterations = iterations;
             smooth_into(&self.scene, &self.raw, &mut self.path);
             if reached {
-                self.remember_waypoints(prefix_len);
+                self.remember_waypoints();
             }
         }
         if self.path.len() == 1 {
@@ -188,14 +188,16 @@ impl ErrtPlanner {
         true
     }
 
-    /// Corners of the new path go into the cache; a full cache replaces a random slot (as in the paper).
-    fn remember_waypoints(&mut self, prefix_len: usize) {
+    /// The tree nodes of the new path (before smoothing) go into the cache; a full cache replaces
+    /// a random slot (as in the paper). Not the smoothed corners: those touch the clearance, so
+    /// the first move of an obstacle puts them inside it.
+    fn remember_waypoints(&mut self) {
         let capacity = self.config.waypoint_cache_len;
         if capacity == 0 {
             return;
         }
-        for i in prefix_len + 1..self.path.len().saturating_sub(1) {
-            let p = self.path[i];
+        for i in 1..self.raw.len().saturating_sub(1) {
+            let p = self.raw[i];
             if self.cache.len() < capacity {
                 self.cache.push(p);
             } else {
