@@ -143,6 +143,24 @@ enum EvalCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The world model (tracking and prediction) over simulated matches against ground truth.
+    Tracking {
+        /// Field preset.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// Simulated seconds per match.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// Matches (seeds 0..N).
+        #[arg(long, default_value_t = 2)]
+        seeds: u64,
+        /// Shift each camera's detections by this much in a seeded direction (a calibration residual), mm.
+        #[arg(long, default_value_t = 0.0)]
+        camera_offset_mm: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Heading and path drift of robots driving straight, stability control on and off.
     Drift {
         /// Field preset.
@@ -723,6 +741,87 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         f.max_field_error_at_robot_height_mm
                     );
                 }
+            }
+        }
+        Command::Eval(EvalCommand::Tracking { preset, seconds, seeds, camera_offset_mm, json }) => {
+            let preset = recorder::sim::Preset::load(&preset)?;
+            if !camera_offset_mm.is_finite() || camera_offset_mm < 0.0 {
+                bail!("--camera-offset-mm must be a non-negative number of millimetres");
+            }
+            let options = recorder::sim::eval_tracking::TrackingEvalOptions { seconds, seeds, camera_offset_mm };
+            let bar = progress(1000, "tracking");
+            let f = recorder::sim::eval_tracking::tracking(&preset, &options, &mut |share| {
+                bar.set_position((share * 1000.0) as u64)
+            })?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&f)?);
+            } else {
+                println!(
+                    "tracking over {} x {:.0} s of simulated match ({} preset, detection-level vision, cameras offset {:.1} mm), {} ticks:",
+                    f.seeds, f.seconds, f.preset, f.camera_offset_mm, f.ticks
+                );
+                println!("  {:28} {:>10} {:>12} {:>10} {:>10}", "", "robot mm", "robot mm/s", "head deg", "ball mm");
+                let rows = [
+                    ("raw, at capture", &f.raw_at_capture),
+                    ("filter, at capture", &f.filter_at_capture),
+                    ("raw, at now", &f.raw_at_now),
+                    ("filter, at now", &f.filter_at_now),
+                    ("filter + prediction, at now", &f.predicted_at_now),
+                ];
+                for (name, r) in rows {
+                    let vel = r.robot_velocity_rmse_mm_per_s.map_or("-".to_owned(), |v| format!("{v:.1}"));
+                    println!(
+                        "  {:28} {:>10.2} {:>12} {:>10.3} {:>10.2}",
+                        name, r.robot_position_rmse_mm, vel, r.robot_heading_rmse_deg, r.ball_position_rmse_mm
+                    );
+                }
+                println!("  (RMSE; live latency {:.1} ms on average)", f.mean_latency_ms);
+                let mark = |ok: bool| if ok { "ok" } else { "MISSED" };
+                let vel = f.filter_at_capture.robot_velocity_rmse_mm_per_s.unwrap_or(f64::NAN);
+                println!(
+                    "  position ratio filter/raw  {:8.3}   (target <= 0.5)  {}",
+                    f.position_ratio,
+                    mark(f.position_ratio <= 0.5)
+                );
+                println!("  velocity RMSE              {:8.1} mm/s (target <= 80) {}", vel, mark(vel <= 80.0));
+                println!(
+                    "  own robots predicted       {:8.2} mm  (target <= 5)   {}   median {:.2} mm; {:.2} mm without commands",
+                    f.own_prediction_rmse_mm,
+                    mark(f.own_prediction_rmse_mm <= 5.0),
+                    f.own_prediction_median_mm,
+                    f.own_prediction_without_commands_rmse_mm
+                );
+                println!("  opponents predicted        {:8.2} mm", f.opponent_prediction_rmse_mm);
+                println!(
+                    "  rolling ball predicted     {:8.2} mm  (target <= 5)   {}   over {} ticks",
+                    f.rolling_ball_prediction_rmse_mm,
+                    mark(f.rolling_ball_prediction_rmse_mm <= 5.0),
+                    f.rolling_ball_ticks
+                );
+                println!(
+                    "  largest seam jump          {:8.2} mm  (target <= 5)   {}   mean {:.2} mm over {} camera changes",
+                    f.seam_jump_max_mm,
+                    mark(f.seam_jump_max_mm <= 5.0),
+                    f.seam_jump_mean_mm,
+                    f.seam_events
+                );
+                println!("  id swaps                   {:8}     (target 0)    {}", f.id_swaps, mark(f.id_swaps == 0));
+                let c = &f.counters;
+                println!(
+                    "  refused: {} duplicate frames, {} out of order, {} late, {} outliers, {} NaN, {} absurd, {} id confusions; {} births, {} deaths, {} relocations, {} ball kicks followed",
+                    c.duplicate_frames,
+                    c.out_of_order_frames,
+                    c.late_detections,
+                    c.outliers,
+                    c.non_finite,
+                    c.absurd,
+                    c.id_confusions,
+                    c.births,
+                    c.deaths,
+                    c.relocations,
+                    c.ball_maneuvers
+                );
             }
         }
         Command::Eval(EvalCommand::Drift { preset, seeds, speed, seconds, json }) => {

@@ -11,6 +11,7 @@
 mod autocal;
 mod detections;
 pub mod eval;
+pub mod eval_tracking;
 mod firmware;
 mod geom;
 mod opponent;
@@ -173,6 +174,12 @@ impl Simulation {
     /// The camera models (the truth a calibration should find).
     pub fn cameras(&self) -> &[CameraModel] {
         &self.cameras
+    }
+
+    /// The command each robot's firmware obeys now (zero once its link timed out), in the order of
+    /// `physics.robots`: what a team's world model knows its robots were told.
+    pub fn robot_commands(&self) -> Vec<(Team, u8, DriveCommand)> {
+        self.physics.robots.iter().zip(&self.firmware).map(|(r, fw)| (r.team, r.robot_id, fw.command())).collect()
     }
 
     /// Whether the match is over.

@@ -1,0 +1,513 @@
+//! `wingers eval tracking`: the world model over simulated matches with
+//! detection-level vision, against the simulator's truth. Side by side: the
+//! raw detections, the filter without prediction (each track at the capture
+//! time of its last detection), and the filter predicted to the tick time.
+//! Blue is "our" team: the world model is told the commands its robots obey.
+
+use super::{COMMAND_INTERVAL, Preset, SimConfig, Simulation, wrap_angle};
+use crate::RecorderError;
+use pipeline::world::{BallBuild, RobotLimits, WorldConfig, WorldModel};
+use pipeline::{Message, RobotCommand, RobotCommands, SeededRng, SimTruth, Team, TimeNs};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct TrackingEvalOptions {
+    /// Simulated seconds per seed.
+    pub seconds: f64,
+    /// Seeds (matches).
+    pub seeds: u64,
+    /// Each camera's detections are shifted by this much in a seeded direction (a calibration residual).
+    pub camera_offset_mm: f64,
+}
+
+/// Errors of one estimate kind against the truth.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ErrorRow {
+    /// Robot position RMSE, millimetres.
+    pub robot_position_rmse_mm: f64,
+    /// Robot velocity RMSE, millimetres per second (none for raw detections).
+    pub robot_velocity_rmse_mm_per_s: Option<f64>,
+    /// Robot heading RMSE, degrees.
+    pub robot_heading_rmse_deg: f64,
+    /// Ball position RMSE, millimetres.
+    pub ball_position_rmse_mm: f64,
+}
+
+/// The figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackingFigures {
+    /// Preset name.
+    pub preset: String,
+    /// Seeds run.
+    pub seeds: u64,
+    /// Simulated seconds per seed.
+    pub seconds: f64,
+    /// Camera offset applied, millimetres.
+    pub camera_offset_mm: f64,
+    /// Ticks evaluated.
+    pub ticks: u64,
+    /// Raw detections at their capture time.
+    pub raw_at_capture: ErrorRow,
+    /// The filter at the capture time of each detection.
+    pub filter_at_capture: ErrorRow,
+    /// Filtered over raw robot position RMSE at capture (target ≤ 0.5).
+    pub position_ratio: f64,
+    /// At the tick time: the newest raw detection of each object.
+    pub raw_at_now: ErrorRow,
+    /// At the tick time: the filter without prediction.
+    pub filter_at_now: ErrorRow,
+    /// At the tick time: the filter predicted to now.
+    pub predicted_at_now: ErrorRow,
+    /// Mean age of the newest detection at a tick (the live latency), milliseconds.
+    pub mean_latency_ms: f64,
+    /// Prediction to now of our robots (under command), RMSE, millimetres (target ≤ 5).
+    pub own_prediction_rmse_mm: f64,
+    /// Their median, millimetres.
+    pub own_prediction_median_mm: f64,
+    /// The same prediction without the commands (observed velocity only), RMSE, millimetres.
+    pub own_prediction_without_commands_rmse_mm: f64,
+    /// Prediction to now of the opponents, RMSE, millimetres.
+    pub opponent_prediction_rmse_mm: f64,
+    /// Prediction to now of a rolling ball (free, no bounce in between), RMSE, millimetres (target ≤ 5).
+    pub rolling_ball_prediction_rmse_mm: f64,
+    /// Rolling-ball ticks measured.
+    pub rolling_ball_ticks: u64,
+    /// Largest shift of a robot's filtered error (mean over the 6 updates after against the 6 before) when
+    /// the cameras seeing it change, millimetres (target ≤ 5).
+    pub seam_jump_max_mm: f64,
+    /// Mean of those steps, millimetres.
+    pub seam_jump_mean_mm: f64,
+    /// Camera changes measured.
+    pub seam_events: u64,
+    /// Times a track followed another robot than its id (target 0).
+    pub id_swaps: u64,
+    /// Everything the tracker refused or repaired, summed over seeds.
+    pub counters: pipeline::tracking::TrackingCounters,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Rms {
+    sum_sq: f64,
+    n: u64,
+}
+
+impl Rms {
+    fn add(&mut self, e: f64) {
+        if e.is_finite() {
+            self.sum_sq += e * e;
+            self.n += 1;
+        }
+    }
+    fn value(&self) -> f64 {
+        if self.n == 0 { f64::NAN } else { (self.sum_sq / self.n as f64).sqrt() }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Row {
+    pos: Rms,
+    vel: Rms,
+    heading: Rms,
+    ball: Rms,
+}
+
+impl Row {
+    fn figures(&self, with_velocity: bool) -> ErrorRow {
+        ErrorRow {
+            robot_position_rmse_mm: self.pos.value(),
+            robot_velocity_rmse_mm_per_s: with_velocity.then(|| self.vel.value()),
+            robot_heading_rmse_deg: self.heading.value().to_degrees(),
+            ball_position_rmse_mm: self.ball.value(),
+        }
+    }
+}
+
+fn dist(ax: f64, ay: f64, bx: f64, by: f64) -> f64 {
+    (ax - bx).hypot(ay - by)
+}
+
+/// A world model configured from the preset, our team blue.
+pub fn world_config(preset: &Preset) -> WorldConfig {
+    let mut c = WorldConfig::new(Team::Blue, preset.field.clone());
+    let r = &preset.robot;
+    c.robot = RobotLimits {
+        radius_mm: r.radius_mm,
+        front_mm: r.front_mm,
+        max_speed_mm_per_s: r.max_speed_mm_per_s,
+        max_accel_mm_per_s2: r.max_accel_mm_per_s2,
+        max_omega_rad_per_s: r.max_omega_rad_per_s,
+        max_alpha_rad_per_s2: r.max_alpha_rad_per_s2,
+    };
+    let b = &preset.ball;
+    c.ball = BallBuild {
+        radius_mm: b.radius_mm,
+        wall_restitution: b.wall_restitution,
+        robot_restitution: b.robot_restitution,
+    };
+    c.tracking.ball_slide_decel_mm_per_s2 = b.slide_decel_mm_per_s2;
+    c.tracking.ball_roll_decel_mm_per_s2 = b.roll_decel_mm_per_s2;
+    c
+}
+
+/// Runs `options.seeds` matches of `options.seconds` on `preset`; `progress` gets the share done.
+pub fn tracking(
+    preset: &Preset,
+    options: &TrackingEvalOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<TrackingFigures, RecorderError> {
+    if options.seeds == 0 || !(options.seconds.is_finite() && options.seconds > 0.0) {
+        return Err(RecorderError::Config {
+            path: "eval tracking".into(),
+            reason: "--seeds and --seconds must be positive".into(),
+        });
+    }
+    let mut acc = Acc::default();
+    let mut counters = pipeline::tracking::TrackingCounters::default();
+    for seed in 0..options.seeds {
+        let c = run_seed(preset, options, seed, &mut acc, &mut |share| {
+            progress((seed as f64 + share) / options.seeds as f64)
+        });
+        add_counters(&mut counters, &c);
+    }
+    let seam_mean = if acc.seam_events == 0 { 0.0 } else { acc.seam_sum / acc.seam_events as f64 };
+    let mut own = acc.own_errors.clone();
+    own.sort_by(f64::total_cmp);
+    Ok(TrackingFigures {
+        preset: preset.name.clone(),
+        seeds: options.seeds,
+        seconds: options.seconds,
+        camera_offset_mm: options.camera_offset_mm,
+        ticks: acc.ticks,
+        raw_at_capture: acc.raw_capture.figures(false),
+        filter_at_capture: acc.filter_capture.figures(true),
+        position_ratio: acc.filter_capture.pos.value() / acc.raw_capture.pos.value(),
+        raw_at_now: acc.raw_now.figures(false),
+        filter_at_now: acc.filter_now.figures(true),
+        predicted_at_now: acc.predicted_now.figures(true),
+        mean_latency_ms: if acc.latency_n == 0 { 0.0 } else { acc.latency_sum_ms / acc.latency_n as f64 },
+        own_prediction_rmse_mm: acc.own.value(),
+        own_prediction_median_mm: own.get(own.len() / 2).copied().unwrap_or(f64::NAN),
+        own_prediction_without_commands_rmse_mm: acc.own_cv.value(),
+        opponent_prediction_rmse_mm: acc.opponent.value(),
+        rolling_ball_prediction_rmse_mm: acc.rolling.value(),
+        rolling_ball_ticks: acc.rolling.n,
+        seam_jump_max_mm: acc.seam_max,
+        seam_jump_mean_mm: seam_mean,
+        seam_events: acc.seam_events,
+        id_swaps: acc.id_swaps,
+        counters,
+    })
+}
+
+fn add_counters(sum: &mut pipeline::tracking::TrackingCounters, c: &pipeline::tracking::TrackingCounters) {
+    // Through JSON, so a counter added later is summed without being listed here.
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) =
+        (serde_json::to_value(&*sum), serde_json::to_value(c))
+    else {
+        return;
+    };
+    let added: serde_json::Map<String, serde_json::Value> = a
+        .iter()
+        .map(|(k, v)| {
+            let total = v.as_u64().unwrap_or(0) + b.get(k).and_then(|x| x.as_u64()).unwrap_or(0);
+            (k.clone(), serde_json::Value::from(total))
+        })
+        .collect();
+    if let Ok(s) = serde_json::from_value(serde_json::Value::Object(added)) {
+        *sum = s;
+    }
+}
+
+#[derive(Default)]
+struct Acc {
+    ticks: u64,
+    raw_capture: Row,
+    filter_capture: Row,
+    raw_now: Row,
+    filter_now: Row,
+    predicted_now: Row,
+    latency_sum_ms: f64,
+    latency_n: u64,
+    own: Rms,
+    own_cv: Rms,
+    own_errors: Vec<f64>,
+    opponent: Rms,
+    rolling: Rms,
+    seam_max: f64,
+    seam_sum: f64,
+    seam_events: u64,
+    id_swaps: u64,
+}
+
+/// Updates averaged on each side of a camera change: a jump is a shift of the mean error, not one noisy step.
+const SEAM_WINDOW: usize = 6;
+
+/// A camera change waiting for its after-window: the mean error before it, and the errors since.
+type PendingSeam = ((f64, f64), Vec<(f64, f64)>);
+
+/// Per robot: the cameras that saw it at its last update, its recent filtered errors, and a change
+/// waiting for its after-window (the mean error before it, and the errors since).
+#[derive(Default)]
+struct SeamState {
+    cameras: Vec<u8>,
+    recent: std::collections::VecDeque<(f64, f64)>,
+    pending: Option<PendingSeam>,
+}
+
+fn mean(errors: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (x, y) in errors {
+        sx += x;
+        sy += y;
+        n += 1.0;
+    }
+    if n > 0.0 { (sx / n, sy / n) } else { (0.0, 0.0) }
+}
+
+/// Farther than this from its robot's truth, a track follows something else, millimetres.
+const SWAP_MM: f64 = 150.0;
+
+fn run_seed(
+    preset: &Preset,
+    options: &TrackingEvalOptions,
+    seed: u64,
+    acc: &mut Acc,
+    progress: &mut dyn FnMut(f64),
+) -> pipeline::tracking::TrackingCounters {
+    let mut config = SimConfig::new(preset.clone(), seed);
+    config.truth_per_frame = true;
+    let mut sim = Simulation::new(config);
+    let wc = world_config(preset);
+    let mut world = WorldModel::new(wc.clone());
+    // The same world told nothing of the commands, for the comparison.
+    let mut blind = WorldModel::new(wc);
+    let mut rng = SeededRng::new(seed, 0x0FF5);
+    let offsets: BTreeMap<u8, (f64, f64)> = preset
+        .cameras
+        .iter()
+        .map(|c| {
+            let a = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
+            (c.camera_id, (options.camera_offset_mm * a.cos(), options.camera_offset_mm * a.sin()))
+        })
+        .collect();
+    let mut truths: BTreeMap<TimeNs, SimTruth> = BTreeMap::new();
+    let mut last_raw: BTreeMap<(Team, u8), (f64, f64, f64)> = BTreeMap::new();
+    let mut last_raw_ball: Option<(f64, f64)> = None;
+    let mut seam: BTreeMap<(Team, u8), SeamState> = BTreeMap::new();
+    let mut swapped: BTreeMap<(Team, u8), bool> = BTreeMap::new();
+    let end = TimeNs((options.seconds * 1e9) as i64);
+    let mut out = Vec::new();
+    let mut next_tick = TimeNs::ZERO;
+    let mut next_report = TimeNs::ZERO;
+    while sim.now() < end && !sim.finished() {
+        out.clear();
+        // A step that starts at or after a command time runs the command tick first, with the truth at its start.
+        let before = sim.now();
+        let mut command_step = before >= next_tick;
+        if command_step {
+            next_tick = next_tick + COMMAND_INTERVAL;
+        }
+        sim.step(&mut out);
+        for e in out.drain(..) {
+            match e.message {
+                Message::SimTruth(t) => {
+                    let at = t.sim_ns;
+                    let tick = command_step && at == before;
+                    truths.insert(at, t);
+                    if tick {
+                        command_step = false;
+                        let commands: Vec<RobotCommand> = sim
+                            .robot_commands()
+                            .into_iter()
+                            .filter(|(team, _, _)| *team == Team::Blue)
+                            .map(|(_, robot_id, c)| RobotCommand {
+                                robot_id,
+                                forward_mm_per_s: c.forward_mm_per_s,
+                                left_mm_per_s: c.left_mm_per_s,
+                                omega_rad_per_s: c.omega_rad_per_s,
+                                kick_mm_per_s: c.kick_mm_per_s,
+                                dribble: c.dribble,
+                                path: Vec::new(),
+                            })
+                            .collect();
+                        world.on_commands(&RobotCommands { now_ns: at, commands });
+                        if let Some(truth) = truths.get(&at) {
+                            evaluate_tick(acc, &world, &blind, truth, &truths, &last_raw, last_raw_ball, &mut swapped);
+                        }
+                    }
+                    // Truth older than a second is no longer needed.
+                    let keep = TimeNs(at.0 - 1_000_000_000);
+                    truths = truths.split_off(&keep);
+                }
+                Message::Detections(mut d) => {
+                    let (ox, oy) = offsets.get(&d.camera_id).copied().unwrap_or((0.0, 0.0));
+                    for r in &mut d.robots {
+                        r.x_mm += ox;
+                        r.y_mm += oy;
+                    }
+                    for b in &mut d.balls {
+                        b.x_mm += ox;
+                        b.y_mm += oy;
+                    }
+                    world.on_detections(&d);
+                    blind.on_detections(&d);
+                    let Some(truth) = truths.get(&d.capture_ns) else { continue };
+                    capture_errors(acc, &world, &d, truth, &mut seam);
+                    for r in &d.robots {
+                        last_raw.insert((r.team, r.robot_id), (r.x_mm, r.y_mm, r.heading_rad));
+                    }
+                    if let Some(b) = d.balls.first() {
+                        last_raw_ball = Some((b.x_mm, b.y_mm));
+                    }
+                }
+                _ => {}
+            }
+        }
+        if sim.now() >= next_report {
+            progress(sim.now().as_secs_f64() / options.seconds);
+            next_report = sim.now() + TimeNs::from_millis(500);
+        }
+    }
+    world.counters().clone()
+}
+
+/// Raw and filtered errors at a frame's capture time, and the seam steps.
+fn capture_errors(
+    acc: &mut Acc,
+    world: &WorldModel,
+    d: &pipeline::Detections,
+    truth: &SimTruth,
+    seam: &mut BTreeMap<(Team, u8), SeamState>,
+) {
+    let window = world.config().tracking.seen_window_ns;
+    for r in &d.robots {
+        let Some(t) = truth.robots.iter().find(|t| t.team == r.team && t.robot_id == r.robot_id) else { continue };
+        acc.raw_capture.pos.add(dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm));
+        acc.raw_capture.heading.add(wrap_angle(r.heading_rad - t.heading_rad));
+        let Some(track) = world
+            .tracker()
+            .robots()
+            .find(|k| k.team == r.team && k.robot_id == r.robot_id && k.time_ns() == d.capture_ns)
+        else {
+            continue;
+        };
+        let (x, y) = (track.x.position(), track.y.position());
+        acc.filter_capture.pos.add(dist(x, y, t.x_mm, t.y_mm));
+        acc.filter_capture.vel.add(dist(track.x.velocity(), track.y.velocity(), t.vx_mm_per_s, t.vy_mm_per_s));
+        acc.filter_capture.heading.add(wrap_angle(track.heading.position() - t.heading_rad));
+        let err = (x - t.x_mm, y - t.y_mm);
+        let cams = track.seen_by(window);
+        let st = seam.entry((r.team, r.robot_id)).or_default();
+        if let Some((before, after)) = &mut st.pending {
+            after.push(err);
+            if after.len() >= SEAM_WINDOW {
+                let a = mean(after.iter().copied());
+                let step = dist(a.0, a.1, before.0, before.1);
+                acc.seam_max = acc.seam_max.max(step);
+                acc.seam_sum += step;
+                acc.seam_events += 1;
+                st.pending = None;
+            }
+        } else if !st.cameras.is_empty() && st.cameras != cams && st.recent.len() >= SEAM_WINDOW {
+            st.pending = Some((mean(st.recent.iter().copied()), vec![err]));
+        }
+        st.cameras = cams;
+        st.recent.push_back(err);
+        if st.recent.len() > SEAM_WINDOW {
+            st.recent.pop_front();
+        }
+    }
+    if let (Some(b), Some(track)) = (d.balls.first(), world.tracker().ball()) {
+        acc.raw_capture.ball.add(dist(b.x_mm, b.y_mm, truth.ball.x_mm, truth.ball.y_mm));
+        if track.time_ns() == d.capture_ns {
+            acc.filter_capture.ball.add(dist(track.x.position(), track.y.position(), truth.ball.x_mm, truth.ball.y_mm));
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_tick(
+    acc: &mut Acc,
+    world: &WorldModel,
+    blind: &WorldModel,
+    truth: &SimTruth,
+    truths: &BTreeMap<TimeNs, SimTruth>,
+    last_raw: &BTreeMap<(Team, u8), (f64, f64, f64)>,
+    last_raw_ball: Option<(f64, f64)>,
+    swapped: &mut BTreeMap<(Team, u8), bool>,
+) {
+    let now = truth.sim_ns;
+    let predicted = world.predict(now);
+    let without = blind.predict(now);
+    let estimate = world.estimate();
+    acc.ticks += 1;
+    for t in truth.robots.iter().filter(|t| !t.visible_to_cameras.is_empty()) {
+        let key = (t.team, t.robot_id);
+        let find = |s: &pipeline::WorldState| s.robots.iter().find(|r| (r.team, r.robot_id) == key).cloned();
+        let (Some(p), Some(f)) = (find(&predicted), find(&estimate)) else { continue };
+        let e = dist(p.x_mm, p.y_mm, t.x_mm, t.y_mm);
+        let was = swapped.insert(key, e > SWAP_MM).unwrap_or(false);
+        if e > SWAP_MM {
+            if !was {
+                acc.id_swaps += 1;
+            }
+            continue;
+        }
+        acc.predicted_now.pos.add(e);
+        acc.predicted_now.vel.add(dist(p.vx_mm_per_s, p.vy_mm_per_s, t.vx_mm_per_s, t.vy_mm_per_s));
+        acc.predicted_now.heading.add(wrap_angle(p.heading_rad - t.heading_rad));
+        acc.filter_now.pos.add(dist(f.x_mm, f.y_mm, t.x_mm, t.y_mm));
+        acc.filter_now.vel.add(dist(f.vx_mm_per_s, f.vy_mm_per_s, t.vx_mm_per_s, t.vy_mm_per_s));
+        acc.filter_now.heading.add(wrap_angle(f.heading_rad - t.heading_rad));
+        if let Some(&(x, y, h)) = last_raw.get(&key) {
+            acc.raw_now.pos.add(dist(x, y, t.x_mm, t.y_mm));
+            acc.raw_now.heading.add(wrap_angle(h - t.heading_rad));
+        }
+        acc.latency_sum_ms += p.age_ns.0 as f64 * 1e-6;
+        acc.latency_n += 1;
+        if t.team == Team::Blue {
+            acc.own.add(e);
+            acc.own_errors.push(e);
+            if let Some(w) = find(&without) {
+                acc.own_cv.add(dist(w.x_mm, w.y_mm, t.x_mm, t.y_mm));
+            }
+        } else {
+            acc.opponent.add(e);
+        }
+    }
+    let b = &truth.ball;
+    if b.visible_to_cameras.is_empty() {
+        return;
+    }
+    if let (Some(p), Some(f)) = (&predicted.ball, &estimate.ball) {
+        acc.predicted_now.ball.add(dist(p.x_mm, p.y_mm, b.x_mm, b.y_mm));
+        acc.filter_now.ball.add(dist(f.x_mm, f.y_mm, b.x_mm, b.y_mm));
+        let seen_at = world.tracker().ball().map(|k| k.time_ns());
+        if let Some(then) = seen_at.and_then(|t| truths.get(&t))
+            && rolling(then, truth)
+        {
+            acc.rolling.add(dist(p.x_mm, p.y_mm, b.x_mm, b.y_mm));
+        }
+    }
+    if let Some((x, y)) = last_raw_ball {
+        acc.raw_now.ball.add(dist(x, y, b.x_mm, b.y_mm));
+    }
+}
+
+/// Whether the ball rolled freely from `then` to `now`: moving, slowing gently (not sliding),
+/// not turned by a bounce, and no robot near it.
+fn rolling(then: &SimTruth, now: &SimTruth) -> bool {
+    let (a, b) = (&then.ball, &now.ball);
+    let (sa, sb) = (a.vx_mm_per_s.hypot(a.vy_mm_per_s), b.vx_mm_per_s.hypot(b.vy_mm_per_s));
+    let dt = (now.sim_ns.0 - then.sim_ns.0) as f64 * 1e-9;
+    if sa < 100.0 || sb < 100.0 || dt <= 0.0 {
+        return false;
+    }
+    let decel = (sa - sb) / dt;
+    let turn = (a.vx_mm_per_s * b.vy_mm_per_s - a.vy_mm_per_s * b.vx_mm_per_s)
+        .atan2(a.vx_mm_per_s * b.vx_mm_per_s + a.vy_mm_per_s * b.vy_mm_per_s);
+    let clear = now.robots.iter().all(|r| dist(r.x_mm, r.y_mm, b.x_mm, b.y_mm) > 250.0);
+    (0.0..1000.0).contains(&decel) && turn.abs() < 0.02 && clear
+}
