@@ -70,7 +70,8 @@ pub struct TrackingFigures {
     pub own_prediction_without_commands_rmse_mm: f64,
     /// Prediction to now of the opponents, RMSE, millimetres.
     pub opponent_prediction_rmse_mm: f64,
-    /// Prediction to now of a rolling ball (free, no bounce in between), RMSE, millimetres (target ≤ 5).
+    /// Prediction to now of a rolling ball (free and unbounced from 150 ms before its last detection
+    /// to now), RMSE, millimetres (target ≤ 5).
     pub rolling_ball_prediction_rmse_mm: f64,
     /// Rolling-ball ticks measured.
     pub rolling_ball_ticks: u64,
@@ -485,7 +486,11 @@ fn evaluate_tick(
         acc.predicted_now.ball.add(dist(p.x_mm, p.y_mm, b.x_mm, b.y_mm));
         acc.filter_now.ball.add(dist(f.x_mm, f.y_mm, b.x_mm, b.y_mm));
         let seen_at = world.tracker().ball().map(|k| k.time_ns());
+        // Rolling since well before the last detection too, so the filter has seen it roll.
+        let before = seen_at.and_then(|t| truths.range(..=TimeNs(t.0 - ROLLING_BEFORE_NS)).next_back());
         if let Some(then) = seen_at.and_then(|t| truths.get(&t))
+            && let Some((_, earlier)) = before
+            && rolling(earlier, then)
             && rolling(then, truth)
         {
             acc.rolling.add(dist(p.x_mm, p.y_mm, b.x_mm, b.y_mm));
@@ -495,6 +500,9 @@ fn evaluate_tick(
         acc.raw_now.ball.add(dist(x, y, b.x_mm, b.y_mm));
     }
 }
+
+/// A rolling ball must have rolled this long before its last detection, nanoseconds.
+const ROLLING_BEFORE_NS: i64 = 150_000_000;
 
 /// Whether the ball rolled freely from `then` to `now`: moving, slowing gently (not sliding),
 /// not turned by a bounce, and no robot near it.
