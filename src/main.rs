@@ -4,7 +4,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use pipeline::TimeNs;
+use pipeline::{Team, TimeNs};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -32,12 +32,40 @@ enum Command {
     Eval(EvalCommand),
 }
 
-#[derive(Clone, Copy, ValueEnum, PartialEq)]
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq)]
 enum VisionMode {
     /// Detections with realistic noise, misses and delay; no frames (fast).
     Detections,
     /// Rendered camera frames (and no detections: vision makes those).
     Rendered,
+}
+
+/// Who plays a team in a simulated match.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum TeamArg {
+    /// Our pipeline.
+    Wingers,
+    /// A built-in team of the simulator.
+    Builtin(recorder::sim::OpponentStyle),
+}
+
+impl std::str::FromStr for TeamArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "wingers" {
+            return Ok(TeamArg::Wingers);
+        }
+        s.parse().map(TeamArg::Builtin).map_err(|e| format!("{e}, or wingers for our own team"))
+    }
+}
+
+impl std::fmt::Display for TeamArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TeamArg::Wingers => f.write_str("wingers"),
+            TeamArg::Builtin(style) => write!(f, "{}", format!("{style:?}").to_lowercase()),
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -74,12 +102,12 @@ enum SimCommand {
         /// Stop after this much match time (default: the whole match, two halves).
         #[arg(long, value_parser = parse_time)]
         duration: Option<TimeNs>,
-        /// Blue team's style: balanced, aggressive, defensive or idle.
+        /// Who plays blue: wingers (our pipeline) or a built-in style (balanced, aggressive, defensive, idle).
+        #[arg(long, default_value = "wingers")]
+        blue: TeamArg,
+        /// Who plays yellow.
         #[arg(long, default_value = "balanced")]
-        blue: recorder::sim::OpponentStyle,
-        /// Yellow team's style.
-        #[arg(long, default_value = "balanced")]
-        yellow: recorder::sim::OpponentStyle,
+        yellow: TeamArg,
         /// Turn the firmware's stability control off.
         #[arg(long)]
         no_stability: bool,
@@ -109,6 +137,30 @@ enum SimCommand {
 
 #[derive(Subcommand)]
 enum EvalCommand {
+    /// Our team against the simulator's built-in team over many detection-level matches, in parallel.
+    Match {
+        /// Field preset: small-2005, div-b, or a preset .toml file.
+        #[arg(long, default_value = "div-b")]
+        preset: String,
+        /// Matches to play (seeds 1000, 1001, ...).
+        #[arg(long, default_value_t = 20)]
+        matches: u64,
+        /// First seed.
+        #[arg(long, default_value_t = 1000)]
+        first_seed: u64,
+        /// The opponent's style: balanced, aggressive, defensive or idle.
+        #[arg(long, default_value = "balanced")]
+        opponent: recorder::sim::OpponentStyle,
+        /// Match length (default: the preset's two halves).
+        #[arg(long, value_parser = parse_time)]
+        duration: Option<TimeNs>,
+        /// Behaviours to switch off, comma separated (goalie, passing_game, defence, marking).
+        #[arg(long, value_delimiter = ',')]
+        disable: Vec<String>,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Camera calibration from rendered frames of dots, against the true (knocked-off) camera.
     Calibration {
         /// Field preset.
@@ -573,68 +625,83 @@ fn run(cli: Cli) -> Result<ExitCode> {
             out,
             json,
         }) => {
-            use recorder::sim::{Preset, SimConfig, Simulation, TeamControl};
+            use recorder::play::{Match, MatchSetup};
+            use recorder::sim::{OpponentStyle, Preset, TeamControl};
             if !(0.0..=1.0).contains(&frame_drop) {
                 bail!("--frame-drop {frame_drop}: give a share from 0 to 1");
             }
             let preset = Preset::load(&preset)?;
-            let mut config = SimConfig::new(preset.clone(), seed);
-            config.blue = TeamControl::Builtin(blue);
-            config.yellow = TeamControl::Builtin(yellow);
-            config.stability = !no_stability;
-            config.truth_per_frame = truth_per_frame;
-            config.frame_drop = frame_drop;
+            let (our_team, opponent) = match (blue, yellow) {
+                (TeamArg::Wingers, TeamArg::Wingers) => {
+                    bail!("--blue and --yellow are both wingers: one team is ours, the other a built-in style")
+                }
+                (TeamArg::Wingers, TeamArg::Builtin(style)) => (Some(Team::Blue), style),
+                (TeamArg::Builtin(style), TeamArg::Wingers) => (Some(Team::Yellow), style),
+                (TeamArg::Builtin(_), TeamArg::Builtin(_)) => (None, OpponentStyle::Balanced),
+            };
+            let mut setup = MatchSetup::new(preset.clone(), seed, our_team.unwrap_or(Team::Blue), opponent);
+            setup.our_team = our_team;
+            let control = |t: TeamArg| match t {
+                TeamArg::Wingers => TeamControl::External,
+                TeamArg::Builtin(style) => TeamControl::Builtin(style),
+            };
+            setup.sim.blue = control(blue);
+            setup.sim.yellow = control(yellow);
+            setup.sim.stability = !no_stability;
+            setup.sim.truth_per_frame = truth_per_frame;
+            setup.sim.frame_drop = frame_drop;
             if vision == VisionMode::Rendered {
-                config.vision = None;
-                config.frames = Some(scenario);
+                setup.sim.vision = None;
+                setup.sim.frames = Some(scenario);
             }
             let mut meta = meta(seed);
             meta.config_toml = toml::to_string(&preset).context("cannot write the preset as TOML")?;
-            meta.extra.insert("blue".into(), format!("{blue:?}"));
-            meta.extra.insert("yellow".into(), format!("{yellow:?}"));
+            meta.extra.insert("blue".into(), blue.to_string());
+            meta.extra.insert("yellow".into(), yellow.to_string());
+            meta.extra.insert("vision".into(), format!("{vision:?}").to_lowercase());
             let writer = recorder::LogWriter::create(&out, &meta, recorder::WriterOptions::default())?;
-            let mut sim = Simulation::new(config);
+            let mut game = Match::new(setup)?;
             let total_s = duration.map(|d| d.as_secs_f64()).unwrap_or(2.0 * preset.half_duration_s + 5.0);
             let bar = progress(total_s as u64, "simulating");
             let until = duration.unwrap_or(TimeNs::from_secs(1_000_000));
-            let mut batch = Vec::new();
             let wall_start = std::time::Instant::now();
             // Lockstep runs a second of match per batch; real time paces every 10 ms.
             let batch_len = if realtime { TimeNs::from_millis(10) } else { TimeNs::from_secs(1) };
-            while sim.now() < until && !sim.finished() {
-                let next = (sim.now() + batch_len).min(until);
-                sim.run_until(next, &mut batch);
+            let mut sink = |entry| writer.write(entry);
+            while game.now() < until && !game.finished() {
+                let next = (game.now() + batch_len).min(until);
+                game.run_until(next, &mut sink)?;
                 if realtime {
-                    let due = std::time::Duration::from_nanos(sim.now().as_mcap_ns());
+                    let due = std::time::Duration::from_nanos(game.now().as_mcap_ns());
                     if let Some(wait) = due.checked_sub(wall_start.elapsed()) {
                         std::thread::sleep(wait);
                     }
                 }
-                for entry in batch.drain(..) {
-                    writer.write(entry)?;
-                }
-                bar.set_position(sim.now().as_secs_f64() as u64);
+                bar.set_position(game.now().as_secs_f64() as u64);
             }
             let report = writer.finish()?;
             bar.finish_and_clear();
+            let r = game.result();
             let result = serde_json::json!({
                 "log": out.display().to_string(),
-                "match_time_s": sim.now().as_secs_f64(),
-                "score_blue": sim.referee.score_blue,
-                "score_yellow": sim.referee.score_yellow,
+                "match_time_s": r.match_time_s,
+                "score_blue": r.score_blue,
+                "score_yellow": r.score_yellow,
                 "messages": report.messages(),
-                "radio_sent": sim.radio_sent,
-                "radio_lost": sim.radio_lost,
+                "ticks": r.ticks,
+                "radio_sent": r.radio_sent,
+                "radio_lost": r.radio_lost,
+                "violations": r.violations,
             });
             if json {
                 println!("{}", serde_json::to_string_pretty(&result)?);
             } else {
                 println!(
-                    "{}: {:.1} s of match, blue {} : {} yellow, {} messages recorded",
+                    "{}: {:.1} s of match, blue ({blue}) {} : {} yellow ({yellow}), {} messages recorded",
                     out.display(),
-                    sim.now().as_secs_f64(),
-                    sim.referee.score_blue,
-                    sim.referee.score_yellow,
+                    r.match_time_s,
+                    r.score_blue,
+                    r.score_yellow,
                     report.messages()
                 );
             }
@@ -662,6 +729,65 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 frame.width_px,
                 frame.height_px
             );
+        }
+        Command::Eval(EvalCommand::Match { preset, matches, first_seed, opponent, duration, disable, json }) => {
+            use rayon::prelude::*;
+            use recorder::play::{MatchSetup, play_unrecorded, summarise};
+            const KNOWN: [&str; 4] = ["goalie", "passing_game", "defence", "marking"];
+            if let Some(bad) = disable.iter().find(|d| !KNOWN.contains(&d.as_str())) {
+                bail!("--disable {bad}: not a behaviour that can be switched off; choose from {}", KNOWN.join(", "));
+            }
+            let preset = recorder::sim::Preset::load(&preset)?;
+            let bar = progress(matches, "matches");
+            let results: Vec<recorder::play::MatchResult> = (0..matches)
+                .into_par_iter()
+                .map(|k| {
+                    let mut setup = MatchSetup::new(preset.clone(), first_seed + k, Team::Blue, opponent);
+                    setup.pipeline.ai.disabled = disable.iter().cloned().collect();
+                    let r = play_unrecorded(setup, duration);
+                    bar.inc(1);
+                    r
+                })
+                .collect::<Result<_, _>>()?;
+            bar.finish_and_clear();
+            let summary = summarise(&results);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "matches": results}))?
+                );
+            } else {
+                let s = &summary;
+                println!(
+                    "{} matches against {:?} on {}{}:",
+                    s.matches,
+                    opponent,
+                    preset.name,
+                    if disable.is_empty() { String::new() } else { format!(" with {} off", disable.join(", ")) }
+                );
+                println!(
+                    "  won {} drawn {} lost {}: win rate {:.1} % (95 % CI {:.1}–{:.1} %)",
+                    s.wins,
+                    s.draws,
+                    s.losses,
+                    100.0 * s.win_rate,
+                    100.0 * s.win_rate_ci95.0,
+                    100.0 * s.win_rate_ci95.1
+                );
+                println!(
+                    "  goals for {:.2}, against {:.2} per match; difference {:+.2} (95 % CI {:+.2} to {:+.2})",
+                    s.goals_for_mean,
+                    s.goals_against_mean,
+                    s.goal_difference_mean,
+                    s.goal_difference_ci95.0,
+                    s.goal_difference_ci95.1
+                );
+                let total: u64 = s.violations.values().sum();
+                println!("  rule violations: {total} {:?}", s.violations);
+                if let Some(t) = s.first_shot_median_s {
+                    println!("  first kick after {t:.1} s (median)");
+                }
+            }
         }
         Command::Eval(EvalCommand::Vision { preset, scenario, frames, calibration, seed, json }) => {
             let calibration_name = calibration.clone();

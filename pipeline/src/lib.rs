@@ -22,6 +22,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod ai;
 mod camera;
 mod error;
 mod field;
@@ -31,6 +32,7 @@ mod pattern;
 pub mod planning;
 pub mod radio;
 mod rng;
+mod team;
 mod time;
 pub mod tracking;
 pub mod vision;
@@ -47,4 +49,5 @@ pub use msg::{
 };
 pub use pattern::{MarkerSpot, PatternLayout};
 pub use rng::SeededRng;
+pub use team::{Pipeline, PipelineConfig, TickOutput};
 pub use time::TimeNs;

@@ -34,6 +34,7 @@ pub mod calibration;
 mod error;
 mod log;
 pub mod planner_bench;
+pub mod play;
 pub mod sample;
 pub mod sim;
 

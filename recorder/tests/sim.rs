@@ -2,9 +2,10 @@
 //! behaves like the real thing where it matters (kicks, sliding and
 //! rolling, walls), a built-in team that scores against one that stands
 //! still, a referee that keeps the match going, and firmware whose
-//! stability control reduces drift.
+//! stability control reduces drift, and our pipeline driving a team through
+//! the radio.
 
-use pipeline::{GameState, Message, RefereeCommand, Team, TimeNs};
+use pipeline::{Family, GameState, Message, RefereeCommand, Team, TimeNs};
 use recorder::LogEntry;
 use recorder::sim::{MotorCommand, OpponentStyle, Physics, Preset, SimConfig, Simulation, TeamControl, V2};
 
@@ -394,4 +395,42 @@ mod vision_on_rendered_frames {
                 .contains("camera 9")
         );
     }
+}
+
+/// Our pipeline plays the built-in team: every tick records its five outputs,
+/// the radio bytes reach the simulated robots, and the same seed gives the
+/// same record (the determinism contract, over the whole loop).
+#[test]
+fn pipeline_match_records_every_output_and_repeats_exactly() {
+    use recorder::play::{Match, MatchSetup};
+    let record = || {
+        let preset = Preset::load("div-b").unwrap();
+        let setup = MatchSetup::new(preset, 5, Team::Blue, OpponentStyle::Balanced);
+        let mut game = Match::new(setup).unwrap();
+        let mut out = Vec::new();
+        game.run_until(TimeNs::from_secs(6), &mut |e| {
+            out.push(e);
+            Ok::<(), ()>(())
+        })
+        .unwrap();
+        (out, game.result())
+    };
+    let (a, result) = record();
+    let count = |f: Family| a.iter().filter(|e| e.message.family() == f).count();
+    let ticks = count(Family::Tick);
+    assert!(ticks >= 170, "{ticks} ticks in 6 s");
+    for f in [Family::World, Family::Decision, Family::Commands, Family::Radio] {
+        assert_eq!(count(f), ticks, "{f:?}");
+    }
+    assert!(count(Family::Detections) > 1000);
+    assert_eq!(result.radio_errors, 0);
+    assert!(result.radio_sent > 0);
+    // The robots moved on our commands: at least one of ours is away from its kick-off spot.
+    let moved = a.iter().any(|e| match &e.message {
+        Message::Commands(c) => c.commands.iter().any(|c| c.forward_mm_per_s.abs() > 300.0),
+        _ => false,
+    });
+    assert!(moved);
+    let (b, _) = record();
+    assert!(a == b, "two runs of the same seed differ");
 }

@@ -193,6 +193,24 @@ impl Simulation {
         self.external.push((team, robot_id, command));
     }
 
+    /// A radio packet for an externally driven team, as its robots' receivers
+    /// decode it; the commands are taken at the next command tick. Returns how
+    /// many robots it addressed.
+    pub fn send_radio(&mut self, team: Team, bytes: &[u8]) -> Result<usize, pipeline::PipelineError> {
+        let packet = pipeline::radio::decode(bytes)?;
+        for c in &packet.commands {
+            let command = DriveCommand {
+                forward_mm_per_s: f64::from(c.forward_mm_per_s),
+                left_mm_per_s: f64::from(c.left_mm_per_s),
+                omega_rad_per_s: f64::from(c.omega_mrad_per_s) / 1000.0,
+                kick_mm_per_s: f64::from(c.kick_cm_per_s) * 10.0,
+                dribble: c.dribble,
+            };
+            self.send(team, c.robot_id, command);
+        }
+        Ok(packet.commands.len())
+    }
+
     /// The ground truth now.
     pub fn truth(&self) -> SimTruth {
         let p = &self.physics;

@@ -1,0 +1,186 @@
+//! What the referee allows right now, from the referee's commands and the
+//! ball: the phase of play every behaviour is chosen for.
+
+use crate::geom::Vec2;
+use crate::{GameState, RefereeCommand, RefereeUpdate, Side, Team};
+
+/// Ball travel after a restart that puts the ball in play (rules: 50 mm).
+const IN_PLAY_AFTER_MM: f64 = 50.0;
+
+/// The phase of play, from our team's point of view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Every robot still.
+    Halt,
+    /// Play stopped: keep away from the ball, slowly.
+    Stop,
+    /// Getting into kick-off positions; `ours` says who kicks.
+    PrepareKickoff {
+        /// We take the kick-off.
+        ours: bool,
+    },
+    /// The kick-off may be taken.
+    Kickoff {
+        /// We take it.
+        ours: bool,
+    },
+    /// A free kick is to be taken.
+    FreeKick {
+        /// We take it.
+        ours: bool,
+    },
+    /// Getting ready for a penalty kick.
+    PreparePenalty {
+        /// We take it.
+        ours: bool,
+    },
+    /// The penalty may be taken.
+    Penalty {
+        /// We take it.
+        ours: bool,
+    },
+    /// The ball is in play.
+    Running,
+}
+
+impl Phase {
+    /// A short name, as the decision log shows it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Halt => "halt",
+            Phase::Stop => "stop",
+            Phase::PrepareKickoff { ours: true } => "prepare_kickoff_ours",
+            Phase::PrepareKickoff { ours: false } => "prepare_kickoff_theirs",
+            Phase::Kickoff { ours: true } => "kickoff_ours",
+            Phase::Kickoff { ours: false } => "kickoff_theirs",
+            Phase::FreeKick { ours: true } => "free_kick_ours",
+            Phase::FreeKick { ours: false } => "free_kick_theirs",
+            Phase::PreparePenalty { ours: true } => "prepare_penalty_ours",
+            Phase::PreparePenalty { ours: false } => "prepare_penalty_theirs",
+            Phase::Penalty { ours: true } => "penalty_ours",
+            Phase::Penalty { ours: false } => "penalty_theirs",
+            Phase::Running => "running",
+        }
+    }
+}
+
+/// Follows the referee and the ball to know the phase, the stage and the score.
+#[derive(Debug, Clone)]
+pub struct GameTracker {
+    our_team: Team,
+    first_half_side: Side,
+    phase: Phase,
+    stage: GameState,
+    /// Where the ball was when a restart was allowed; play runs once it leaves.
+    restart_ball: Option<Vec2>,
+    /// Goals for and against.
+    pub score_ours: u32,
+    /// Goals against.
+    pub score_theirs: u32,
+}
+
+impl GameTracker {
+    /// Before any command: halted, before the match.
+    pub fn new(our_team: Team, first_half_side: Side) -> GameTracker {
+        GameTracker {
+            our_team,
+            first_half_side,
+            phase: Phase::Halt,
+            stage: GameState::PreGame,
+            restart_ball: None,
+            score_ours: 0,
+            score_theirs: 0,
+        }
+    }
+
+    /// The phase now.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The stage of the match.
+    pub fn stage(&self) -> GameState {
+        self.stage
+    }
+
+    /// The side whose goal we defend now.
+    pub fn our_side(&self) -> Side {
+        if self.stage == GameState::SecondHalf { self.first_half_side.opposite() } else { self.first_half_side }
+    }
+
+    /// Takes a referee command.
+    pub fn on_referee(&mut self, update: &RefereeUpdate) {
+        self.stage = update.stage;
+        let (ours, theirs) = match self.our_team {
+            Team::Blue => (update.score_blue, update.score_yellow),
+            Team::Yellow => (update.score_yellow, update.score_blue),
+        };
+        (self.score_ours, self.score_theirs) = (ours, theirs);
+        let us = |t: Team| t == self.our_team;
+        self.phase = match update.command {
+            RefereeCommand::Halt | RefereeCommand::Timeout(_) => Phase::Halt,
+            RefereeCommand::Stop | RefereeCommand::Goal(_) => Phase::Stop,
+            RefereeCommand::PrepareKickoff(t) => Phase::PrepareKickoff { ours: us(t) },
+            RefereeCommand::PreparePenalty(t) => Phase::PreparePenalty { ours: us(t) },
+            RefereeCommand::FreeKick(t) => Phase::FreeKick { ours: us(t) },
+            RefereeCommand::ForceStart => Phase::Running,
+            RefereeCommand::NormalStart => match self.phase {
+                Phase::PrepareKickoff { ours } => Phase::Kickoff { ours },
+                Phase::PreparePenalty { ours } => Phase::Penalty { ours },
+                _ => Phase::Running,
+            },
+        };
+        // The ball's place at the restart is learnt at the next tick.
+        self.restart_ball = None;
+    }
+
+    /// Takes the ball's position at a tick: a taken restart turns into play.
+    pub fn on_ball(&mut self, ball: Option<Vec2>) {
+        if !matches!(self.phase, Phase::Kickoff { .. } | Phase::FreeKick { .. } | Phase::Penalty { .. }) {
+            return;
+        }
+        let Some(ball) = ball else { return };
+        match self.restart_ball {
+            None => self.restart_ball = Some(ball),
+            Some(at) if at.dist(ball) > IN_PLAY_AFTER_MM => self.phase = Phase::Running,
+            Some(_) => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::TimeNs;
+
+    fn update(command: RefereeCommand, stage: GameState) -> RefereeUpdate {
+        RefereeUpdate {
+            command_seq: 0,
+            command,
+            stage,
+            stage_remaining_ns: TimeNs::ZERO,
+            score_blue: 2,
+            score_yellow: 1,
+            designated_position: None,
+        }
+    }
+
+    /// A kick-off runs prepare → start → play once the ball has moved; sides swap at half time.
+    #[test]
+    fn kickoff_sequence_and_sides() {
+        let mut g = GameTracker::new(Team::Yellow, Side::Positive);
+        g.on_referee(&update(RefereeCommand::PrepareKickoff(Team::Blue), GameState::FirstHalf));
+        assert_eq!(g.phase(), Phase::PrepareKickoff { ours: false });
+        g.on_referee(&update(RefereeCommand::NormalStart, GameState::FirstHalf));
+        assert_eq!(g.phase(), Phase::Kickoff { ours: false });
+        g.on_ball(Some(Vec2::ZERO));
+        g.on_ball(Some(Vec2::new(30.0, 0.0)));
+        assert_eq!(g.phase(), Phase::Kickoff { ours: false }, "30 mm is not yet in play");
+        g.on_ball(Some(Vec2::new(80.0, 0.0)));
+        assert_eq!(g.phase(), Phase::Running);
+        assert_eq!((g.score_ours, g.score_theirs), (1, 2));
+        assert_eq!(g.our_side(), Side::Positive);
+        g.on_referee(&update(RefereeCommand::Halt, GameState::SecondHalf));
+        assert_eq!(g.our_side(), Side::Negative);
+    }
+}

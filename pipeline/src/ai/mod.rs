@@ -1,0 +1,502 @@
+//! The behaviour AI of the seed: a hybrid of state machines and behaviour
+//! objects, layered dynamically, with robots assigned by success estimates.
+//!
+//! Single-robot behaviours ([`skills`]: go to a point, get the ball,
+//! dribble, kick, receive, block, mark, goalie) produce an [`Intent`] per
+//! robot. Behaviours that may take several robots (attack, passing game,
+//! defence, marking) weigh how many robots to take and which, each option
+//! with a success estimate, and hand them on recursively. The split
+//! between attack and defence is weighted by the game situation (offence or
+//! defence), the current assignment wins ties by a margin so roles do not
+//! thrash, and a [`Policy`] can scale each behaviour's estimate by a prior
+//! learnt from past matches. Every tick's choice comes out as a
+//! [`Decision`] tree: behaviour, robots, estimate, the alternatives and why
+//! the winner won.
+//!
+//! ```
+//! use pipeline::ai::{Ai, AiConfig};
+//! use pipeline::{FieldGeometry, Possession, Side, Team, TimeNs, WorldState};
+//!
+//! let mut ai = Ai::new(AiConfig::new(Team::Blue, Side::Negative, FieldGeometry::division_b()));
+//! let world = WorldState {
+//!     now_ns: TimeNs::ZERO, robots: vec![], ball: None, possession: Possession::Free, stale_camera_ids: vec![],
+//! };
+//! let out = ai.tick(&world);
+//! assert_eq!(out.decision.root.behaviour, "halt");
+//! ```
+
+mod eval;
+mod game;
+mod plays;
+pub mod skills;
+
+pub use eval::{Shot, ball_after, best_shot, lane_clearance, travel_time_s};
+pub use game::{GameTracker, Phase};
+pub use skills::Intent;
+
+use crate::geom::Vec2;
+use crate::{Decision, FieldGeometry, RefereeUpdate, Side, Team, TimeNs, WorldState};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// The robots' and ball's dimensions and limits the behaviours plan with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotGeometry {
+    /// Robot radius, millimetres.
+    pub radius_mm: f64,
+    /// Centre to the flat front (dribbler), millimetres.
+    pub front_mm: f64,
+    /// Ball radius, millimetres.
+    pub ball_radius_mm: f64,
+    /// Top speed, millimetres per second.
+    pub max_speed_mm_per_s: f64,
+    /// Acceleration, millimetres per second squared.
+    pub max_accel_mm_per_s2: f64,
+    /// Fastest kick, millimetres per second.
+    pub max_kick_mm_per_s: f64,
+}
+
+impl RobotGeometry {
+    /// A Division B robot and ball.
+    pub fn division_b() -> RobotGeometry {
+        RobotGeometry {
+            radius_mm: 90.0,
+            front_mm: 73.0,
+            ball_radius_mm: 21.5,
+            max_speed_mm_per_s: 3000.0,
+            max_accel_mm_per_s2: 4000.0,
+            max_kick_mm_per_s: 6500.0,
+        }
+    }
+}
+
+/// Learnt priors: a factor on a behaviour's success estimate, per
+/// behaviour and situation. Missing entries are 1 (no change).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Policy {
+    /// Keyed by `behaviour` or `behaviour/situation` (the more specific wins).
+    pub factors: BTreeMap<String, f64>,
+}
+
+impl Policy {
+    /// The factor for `behaviour` in `situation`.
+    pub fn factor(&self, behaviour: &str, situation: &str) -> f64 {
+        let specific = format!("{behaviour}/{situation}");
+        let f = self.factors.get(&specific).or_else(|| self.factors.get(behaviour)).copied().unwrap_or(1.0);
+        if f.is_finite() { f.clamp(0.0, 4.0) } else { 1.0 }
+    }
+}
+
+/// How the AI plays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AiConfig {
+    /// Our team colour.
+    pub our_team: Team,
+    /// The side whose goal we defend in the first half.
+    pub first_half_side: Side,
+    /// Our goalie's robot id (the lowest id on the field if it is missing).
+    pub goalie_id: u8,
+    /// The field.
+    pub field: FieldGeometry,
+    /// Robot and ball.
+    pub robot: RobotGeometry,
+    /// The ball's rolling deceleration, millimetres per second squared.
+    pub ball_roll_decel_mm_per_s2: f64,
+    /// The margin by which the current assignment must be beaten to change.
+    pub hysteresis: f64,
+    /// Learnt priors.
+    pub policy: Policy,
+    /// Behaviours switched off (by name), to measure what each layer buys.
+    pub disabled: BTreeSet<String>,
+}
+
+impl AiConfig {
+    /// Defaults for a Division B team.
+    pub fn new(our_team: Team, first_half_side: Side, field: FieldGeometry) -> AiConfig {
+        AiConfig {
+            our_team,
+            first_half_side,
+            goalie_id: 0,
+            field,
+            robot: RobotGeometry::division_b(),
+            ball_roll_decel_mm_per_s2: 350.0,
+            hysteresis: 0.04,
+            policy: Policy::default(),
+            disabled: BTreeSet::new(),
+        }
+    }
+
+    /// Whether a behaviour may be used.
+    pub fn enabled(&self, behaviour: &str) -> bool {
+        !self.disabled.contains(behaviour)
+    }
+
+    /// `p` kept inside the walls, `margin_mm` in from them.
+    pub fn field_clamp(&self, p: Vec2, margin_mm: f64) -> Vec2 {
+        let f = &self.field;
+        let hx = (f.half_length_mm() + f.boundary_mm - margin_mm).max(0.0);
+        let hy = (f.half_width_mm() + f.boundary_mm - margin_mm).max(0.0);
+        Vec2::new(p.x.clamp(-hx, hx), p.y.clamp(-hy, hy))
+    }
+}
+
+/// A robot as the behaviours see it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    /// Robot id.
+    pub robot_id: u8,
+    /// Position.
+    pub pos: Vec2,
+    /// Velocity, millimetres per second.
+    pub vel: Vec2,
+    /// Heading, radians.
+    pub heading_rad: f64,
+}
+
+/// Everything a behaviour looks at during one tick.
+pub struct Ctx<'a> {
+    /// The configuration.
+    pub cfg: &'a AiConfig,
+    /// The tick time.
+    pub now_ns: TimeNs,
+    /// The phase of play.
+    pub phase: Phase,
+    /// The side we defend.
+    pub own_side: Side,
+    /// Our goal's centre.
+    pub own_goal: Vec2,
+    /// Their goal's centre.
+    pub their_goal: Vec2,
+    /// The ball, if seen.
+    pub ball: Option<Vec2>,
+    /// Ball velocity (zero if unseen).
+    pub ball_vel: Vec2,
+    /// Our robots on the field, by id.
+    pub ours: Vec<Body>,
+    /// Theirs, by id.
+    pub theirs: Vec<Body>,
+}
+
+impl Ctx<'_> {
+    /// Our robot `id`.
+    pub fn our(&self, id: u8) -> Option<&Body> {
+        self.ours.iter().find(|b| b.robot_id == id)
+    }
+
+    /// Speed limit for the phase (the rules cap it at 1.5 m/s while stopped).
+    pub fn speed_limit(&self) -> f64 {
+        match self.phase {
+            Phase::Stop => 1300.0,
+            _ => self.cfg.robot.max_speed_mm_per_s,
+        }
+    }
+
+    /// How far to keep from the ball in this phase (rules: 500 mm when stopped or at the other side's restart).
+    pub fn ball_clearance(&self) -> f64 {
+        match self.phase {
+            Phase::Stop
+            | Phase::FreeKick { ours: false }
+            | Phase::PrepareKickoff { .. }
+            | Phase::Kickoff { ours: false }
+            | Phase::PreparePenalty { .. }
+            | Phase::Penalty { ours: false } => 650.0,
+            _ => 0.0,
+        }
+    }
+
+    /// `target` made legal for a field robot: inside the walls, out of both
+    /// defence areas, clear of the ball when the phase says so, and in our
+    /// half outside the centre circle before a kick-off.
+    pub fn legal_spot(&self, target: Vec2) -> Vec2 {
+        let g = &self.cfg.robot;
+        let f = &self.cfg.field;
+        let mut p = if target.is_finite() { target } else { Vec2::ZERO };
+        p = self.cfg.field_clamp(p, g.radius_mm + 60.0);
+        if matches!(self.phase, Phase::PrepareKickoff { .. } | Phase::Kickoff { ours: false }) {
+            let s = self.own_side.sign();
+            if p.x * s < g.radius_mm + 50.0 {
+                p.x = s * (g.radius_mm + 50.0);
+            }
+            let r = f.centre_circle_radius_mm + g.radius_mm + 80.0;
+            if p.norm() < r {
+                p = if p.norm() > 1.0 { p.unit() * r } else { Vec2::new(s * r, 0.0) };
+            }
+        }
+        if let Some(ball) = self.ball {
+            let keep = self.ball_clearance();
+            if keep > 0.0 && p.dist(ball) < keep {
+                let away = if p.dist(ball) > 1.0 { (p - ball).unit() } else { (self.own_goal - ball).unit() };
+                p = ball + away * keep;
+            }
+        }
+        p = keep_out_of_defence_areas(f, p, g.radius_mm + 40.0);
+        self.cfg.field_clamp(p, g.radius_mm + 60.0)
+    }
+
+    /// The spot on the line from `threat` to our goal, just outside our
+    /// defence area, moved `offset_mm` sideways.
+    pub fn block_spot(&self, threat: Vec2, offset_mm: f64) -> Vec2 {
+        let f = &self.cfg.field;
+        let g = &self.cfg.robot;
+        let dir = (threat - self.own_goal).unit();
+        let dir = if dir == Vec2::ZERO { -self.own_goal.unit() } else { dir };
+        // Distance out of the goal centre to the defence area's edge along `dir`, plus a robot.
+        let depth = f.defence_depth_mm;
+        let half_w = f.defence_width_mm / 2.0;
+        let along_x = if dir.x.abs() > 1e-9 { depth / dir.x.abs() } else { f64::INFINITY };
+        let along_y = if dir.y.abs() > 1e-9 { half_w / dir.y.abs() } else { f64::INFINITY };
+        let edge = along_x.min(along_y) + g.radius_mm + 60.0;
+        let out = edge.min((threat - self.own_goal).norm() - g.radius_mm * 2.0).max(edge);
+        let spot = self.own_goal + dir * out + dir.perp() * offset_mm;
+        self.legal_spot(spot)
+    }
+}
+
+/// `p` moved out of both defence areas, grown by `margin_mm`.
+fn keep_out_of_defence_areas(f: &FieldGeometry, p: Vec2, margin_mm: f64) -> Vec2 {
+    let p = push_out_of_defence_area(f, Side::Negative, p, margin_mm);
+    push_out_of_defence_area(f, Side::Positive, p, margin_mm)
+}
+
+/// `p` moved to the nearest point outside the defence area on `side`, grown by `margin_mm`.
+fn push_out_of_defence_area(f: &FieldGeometry, side: Side, p: Vec2, margin_mm: f64) -> Vec2 {
+    let s = side.sign();
+    let depth = f.half_length_mm() - p.x * s;
+    let inner = f.defence_depth_mm + margin_mm;
+    let half_w = f.defence_width_mm / 2.0 + margin_mm;
+    if depth > inner || p.y.abs() > half_w || depth < -f.boundary_mm {
+        return p;
+    }
+    let to_front = inner - depth;
+    let to_side = half_w - p.y.abs();
+    if to_front <= to_side {
+        Vec2::new(s * (f.half_length_mm() - inner), p.y)
+    } else {
+        Vec2::new(p.x, p.y.signum() * half_w + if p.y == 0.0 { half_w } else { 0.0 })
+    }
+}
+
+/// What the AI decided at one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AiOutput {
+    /// The behaviour tree, for the log.
+    pub decision: Decision,
+    /// One intent per robot of ours on the field, by robot id.
+    pub intents: Vec<Intent>,
+}
+
+/// The AI's state between ticks.
+#[derive(Debug, Clone)]
+pub struct Ai {
+    config: AiConfig,
+    game: GameTracker,
+    memory: plays::Memory,
+}
+
+impl Ai {
+    /// A fresh AI.
+    pub fn new(config: AiConfig) -> Ai {
+        Ai { game: GameTracker::new(config.our_team, config.first_half_side), memory: plays::Memory::default(), config }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AiConfig {
+        &self.config
+    }
+
+    /// The referee's view of the match.
+    pub fn game(&self) -> &GameTracker {
+        &self.game
+    }
+
+    /// Takes a referee command.
+    pub fn on_referee(&mut self, update: &RefereeUpdate) {
+        self.game.on_referee(update);
+    }
+
+    /// Chooses what every robot of ours does, given the world predicted to now.
+    pub fn tick(&mut self, world: &WorldState) -> AiOutput {
+        let ball = world.ball.as_ref().map(|b| Vec2::new(b.x_mm, b.y_mm));
+        self.game.on_ball(ball);
+        let body = |r: &crate::RobotState| Body {
+            robot_id: r.robot_id,
+            pos: Vec2::new(r.x_mm, r.y_mm),
+            vel: Vec2::new(r.vx_mm_per_s, r.vy_mm_per_s),
+            heading_rad: r.heading_rad,
+        };
+        let mut ours: Vec<Body> = world.robots.iter().filter(|r| r.team == self.config.our_team).map(body).collect();
+        let mut theirs: Vec<Body> = world.robots.iter().filter(|r| r.team != self.config.our_team).map(body).collect();
+        ours.sort_by_key(|b| b.robot_id);
+        theirs.sort_by_key(|b| b.robot_id);
+        let own_side = self.game.our_side();
+        let own_goal = Vec2::from(self.config.field.goal_centre(own_side));
+        let ctx = Ctx {
+            cfg: &self.config,
+            now_ns: world.now_ns,
+            phase: self.game.phase(),
+            own_side,
+            own_goal,
+            their_goal: -own_goal,
+            ball,
+            ball_vel: world.ball.as_ref().map(|b| Vec2::new(b.vx_mm_per_s, b.vy_mm_per_s)).unwrap_or(Vec2::ZERO),
+            ours,
+            theirs,
+        };
+        let (root, mut intents) = plays::root(&ctx, &mut self.memory);
+        intents.sort_by_key(|i| i.robot_id);
+        AiOutput { decision: Decision { now_ns: world.now_ns, root }, intents }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{BallState, DecisionNode, GameState, Possession, RefereeCommand, RobotState};
+
+    fn robot(team: Team, robot_id: u8, x_mm: f64, y_mm: f64) -> RobotState {
+        RobotState {
+            team,
+            robot_id,
+            x_mm,
+            y_mm,
+            heading_rad: 0.0,
+            vx_mm_per_s: 0.0,
+            vy_mm_per_s: 0.0,
+            omega_rad_per_s: 0.0,
+            position_sigma_mm: 1.0,
+            heading_sigma_rad: 0.01,
+            age_ns: TimeNs::ZERO,
+            seen_by_cameras: vec![0],
+        }
+    }
+
+    fn world(ball: (f64, f64)) -> WorldState {
+        let mut robots = Vec::new();
+        for id in 0..6u8 {
+            robots.push(robot(Team::Blue, id, -4000.0 + 700.0 * f64::from(id), 300.0 * f64::from(id) - 900.0));
+            robots.push(robot(Team::Yellow, id, 4000.0 - 700.0 * f64::from(id), 900.0 - 300.0 * f64::from(id)));
+        }
+        WorldState {
+            now_ns: TimeNs::from_secs(10),
+            robots,
+            ball: Some(BallState {
+                x_mm: ball.0,
+                y_mm: ball.1,
+                vx_mm_per_s: 0.0,
+                vy_mm_per_s: 0.0,
+                position_sigma_mm: 1.0,
+                age_ns: TimeNs::ZERO,
+                seen_by_cameras: vec![0],
+            }),
+            possession: Possession::Free,
+            stale_camera_ids: vec![],
+        }
+    }
+
+    fn referee(command: RefereeCommand) -> RefereeUpdate {
+        RefereeUpdate {
+            command_seq: 1,
+            command,
+            stage: GameState::FirstHalf,
+            stage_remaining_ns: TimeNs::from_secs(100),
+            score_blue: 0,
+            score_yellow: 0,
+            designated_position: None,
+        }
+    }
+
+    fn ai() -> Ai {
+        Ai::new(AiConfig::new(Team::Blue, Side::Negative, FieldGeometry::division_b()))
+    }
+
+    fn leaves<'a>(n: &'a DecisionNode, out: &mut Vec<&'a DecisionNode>) {
+        if n.children.is_empty() {
+            out.push(n);
+        }
+        for c in &n.children {
+            leaves(c, out);
+        }
+    }
+
+    /// On halt every robot is told to stand still.
+    #[test]
+    fn halt_stops_everyone() {
+        let mut ai = ai();
+        ai.on_referee(&referee(RefereeCommand::Halt));
+        let out = ai.tick(&world((0.0, 0.0)));
+        assert_eq!(out.intents.len(), 6);
+        assert!(out.intents.iter().all(|i| i.halt));
+        assert_eq!(out.decision.root.behaviour, "halt");
+    }
+
+    /// When play is stopped no robot is sent within 500 mm of the ball.
+    #[test]
+    fn stop_keeps_the_distance() {
+        let mut ai = ai();
+        ai.on_referee(&referee(RefereeCommand::Stop));
+        let ball = Vec2::new(-1000.0, 400.0);
+        let out = ai.tick(&world((ball.x, ball.y)));
+        assert_eq!(out.intents.len(), 6);
+        for i in &out.intents {
+            assert!(i.target.dist(ball) >= 500.0, "robot {} sent to {:?}", i.robot_id, i.target);
+        }
+    }
+
+    /// In play: one ball handler, the goalie in goal, every robot in exactly one leaf, field
+    /// players' targets out of the defence areas, and the alternatives recorded.
+    #[test]
+    fn running_assigns_every_robot_once() {
+        let mut ai = ai();
+        ai.on_referee(&referee(RefereeCommand::ForceStart));
+        let out = ai.tick(&world((500.0, -300.0)));
+        let mut ls = Vec::new();
+        leaves(&out.decision.root, &mut ls);
+        let mut ids: Vec<u8> = ls.iter().flat_map(|l| l.robot_ids.clone()).collect();
+        ids.sort_unstable();
+        assert_eq!(ids, vec![0, 1, 2, 3, 4, 5], "{:#?}", out.decision.root);
+        assert_eq!(ls.iter().filter(|l| l.behaviour == "ball_handler").count(), 1);
+        let goalie = out.intents.iter().find(|i| i.robot_id == 0).unwrap();
+        assert!(goalie.target.x < -4300.0, "{goalie:?}");
+        let f = FieldGeometry::division_b();
+        for i in out.intents.iter().filter(|i| i.robot_id != 0) {
+            for side in [Side::Negative, Side::Positive] {
+                assert!(!f.in_defence_area(side, i.target.point()), "{i:?}");
+            }
+        }
+        let split = &out.decision.root.children[1];
+        assert_eq!(split.behaviour, "attack_defence");
+        assert!(!split.alternatives.is_empty() && !split.reason.is_empty());
+    }
+
+    /// The same world twice gives the same roles: the current assignment is kept.
+    #[test]
+    fn roles_do_not_thrash_on_a_still_world() {
+        let mut ai = ai();
+        ai.on_referee(&referee(RefereeCommand::ForceStart));
+        let w = world((500.0, -300.0));
+        let roles = |out: &AiOutput| {
+            let mut ls = Vec::new();
+            leaves(&out.decision.root, &mut ls);
+            ls.iter().map(|l| (l.behaviour.clone(), l.robot_ids.clone())).collect::<Vec<_>>()
+        };
+        let first = ai.tick(&w);
+        for _ in 0..5 {
+            let next = ai.tick(&w);
+            assert_eq!(roles(&next), roles(&first));
+            assert_eq!(next.intents, first.intents);
+        }
+    }
+
+    /// A learnt prior against the defence moves robots from defence to attack.
+    #[test]
+    fn a_policy_prior_shifts_the_split() {
+        let count = |factor: f64| {
+            let mut config = AiConfig::new(Team::Blue, Side::Negative, FieldGeometry::division_b());
+            config.policy.factors.insert("defence".into(), factor);
+            let mut ai = Ai::new(config);
+            ai.on_referee(&referee(RefereeCommand::ForceStart));
+            let out = ai.tick(&world((500.0, -300.0)));
+            out.decision.root.children[1].children[0].robot_ids.len()
+        };
+        assert!(count(0.1) > count(1.0), "{} vs {}", count(0.1), count(1.0));
+    }
+}

@@ -1,0 +1,633 @@
+//! Behaviours that may take several robots (the match, attack, passing
+//! game, defence, marking, set pieces), and the assignment of robots to
+//! them by success estimates with hysteresis.
+
+use super::eval::{best_shot, lane_clearance, logistic, travel_time_s};
+use super::skills::{self, Aim, Intent};
+use super::{Ctx, Phase};
+use crate::geom::Vec2;
+use crate::{Alternative, DecisionNode, TimeNs};
+use std::collections::BTreeMap;
+
+/// A pass in flight: the receiver keeps the ball-handling role until it arrives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pass {
+    receiver: u8,
+    spot: Vec2,
+    kicked_ns: TimeNs,
+}
+
+/// Longest a pass is waited for before it counts as lost.
+const PASS_TIMEOUT: TimeNs = TimeNs::from_millis(2500);
+/// Seconds of head start the current ball handler gets over a challenger.
+const HANDLER_STICKINESS_S: f64 = 0.35;
+/// Cost, in metres of travel, of giving a robot a different role.
+const ROLE_CHANGE_COST_M: f64 = 0.6;
+
+/// A role to fill: its name, its spot, and the opponent it watches (markers).
+type Role = (&'static str, Vec2, Option<Vec2>);
+
+/// What the behaviours remember from one tick to the next.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Memory {
+    handler: Option<u8>,
+    attackers: Option<usize>,
+    roles: BTreeMap<u8, &'static str>,
+    receive_spots: Vec<Vec2>,
+    pass: Option<Pass>,
+}
+
+fn node(behaviour: &str, robot_ids: &[u8], success_estimate: f64, reason: String) -> DecisionNode {
+    let mut robot_ids = robot_ids.to_vec();
+    robot_ids.sort_unstable();
+    DecisionNode {
+        behaviour: behaviour.to_string(),
+        robot_ids,
+        success_estimate: if success_estimate.is_finite() { success_estimate.clamp(0.0, 1.0) } else { 0.0 },
+        reason,
+        alternatives: vec![],
+        children: vec![],
+    }
+}
+
+fn leaf(intent: &Intent, estimate: f64) -> DecisionNode {
+    node(intent.action, &[intent.robot_id], estimate, String::new())
+}
+
+/// The whole team for one tick: the root of the decision tree.
+pub(super) fn root(ctx: &Ctx, mem: &mut Memory) -> (DecisionNode, Vec<Intent>) {
+    let all: Vec<u8> = ctx.ours.iter().map(|b| b.robot_id).collect();
+    let mut intents = Vec::new();
+    if ctx.phase == Phase::Halt || all.is_empty() {
+        for b in &ctx.ours {
+            intents.push(Intent::halt(b.robot_id, b.pos, b.heading_rad));
+        }
+        return (node("halt", &all, 1.0, "the referee halted play".into()), intents);
+    }
+    let goalie_id = if all.contains(&ctx.cfg.goalie_id) { ctx.cfg.goalie_id } else { all[0] };
+    let use_goalie = ctx.cfg.enabled("goalie");
+    let field: Vec<u8> = all.iter().copied().filter(|&id| !use_goalie || id != goalie_id).collect();
+    let mut children = Vec::new();
+    if use_goalie {
+        let g = skills::goalie(ctx, goalie_id);
+        children.push(leaf(&g, goal_coverage(ctx, &[])));
+        intents.push(g);
+        mem.roles.insert(goalie_id, "goalie");
+    }
+    let (behaviour, reason) = match ctx.phase {
+        Phase::Running
+        | Phase::FreeKick { ours: true }
+        | Phase::Kickoff { ours: true }
+        | Phase::Penalty { ours: true } => {
+            let (play, mut its) = running(ctx, mem, &field);
+            children.push(play);
+            intents.append(&mut its);
+            ("match", format!("{}: the ball is ours to play", ctx.phase.name()))
+        }
+        _ => {
+            let (play, mut its) = set_piece(ctx, mem, &field);
+            children.push(play);
+            intents.append(&mut its);
+            ("match", format!("{}: positions for the restart", ctx.phase.name()))
+        }
+    };
+    // Field players never drive straight into a defence area, whatever a skill asked.
+    for intent in intents.iter_mut().filter(|i| i.avoid_defence_areas && !i.halt) {
+        let legal = super::keep_out_of_defence_areas(&ctx.cfg.field, intent.target, ctx.cfg.robot.radius_mm + 40.0);
+        if legal != intent.target {
+            intent.target = legal;
+            intent.direct = false;
+            intent.kick_mm_per_s = 0.0;
+        }
+    }
+    let estimate = children.iter().map(|c| c.success_estimate).fold(0.0, f64::max);
+    let mut root = node(behaviour, &all, estimate, reason);
+    root.children = children;
+    (root, intents)
+}
+
+/// The estimated chance that we get to the ball first.
+fn ball_chance(ctx: &Ctx, handler: Option<u8>) -> f64 {
+    let Some(ball) = ctx.ball else { return 0.5 };
+    if handler.is_some_and(|h| skills::has_ball(ctx, h)) {
+        return 0.95;
+    }
+    let g = &ctx.cfg.robot;
+    let time = |p: Vec2| travel_time_s(p, ball, g.max_speed_mm_per_s, g.max_accel_mm_per_s2);
+    let t_us = handler.and_then(|h| ctx.our(h)).map(|b| time(b.pos)).unwrap_or(f64::INFINITY);
+    let t_them = ctx.theirs.iter().map(|b| time(b.pos)).fold(f64::INFINITY, f64::min);
+    if t_us.is_infinite() {
+        return 0.0;
+    }
+    if t_them.is_infinite() {
+        return 0.95;
+    }
+    logistic((t_them - t_us) / 0.3).clamp(0.02, 0.95)
+}
+
+/// The value of a shot from `from`: the open share of the mouth, less with distance.
+fn shot_quality(ctx: &Ctx, from: Vec2, shooter: Option<u8>) -> f64 {
+    let shot = skills::shot_from(ctx, from, shooter);
+    shot.open_share() * libm::exp(-from.dist(ctx.their_goal) / 3500.0)
+}
+
+/// The share of our goal's mouth the goalie and `blockers` cover from the ball.
+fn goal_coverage(ctx: &Ctx, blockers: &[Vec2]) -> f64 {
+    let Some(ball) = ctx.ball else { return 1.0 };
+    let f = &ctx.cfg.field;
+    let g = &ctx.cfg.robot;
+    let half_mouth = f.goal_width_mm / 2.0;
+    let post_a = ctx.own_goal + Vec2::new(0.0, -half_mouth);
+    let post_b = ctx.own_goal + Vec2::new(0.0, half_mouth);
+    let goalie_spot = ctx.own_goal + (ball - ctx.own_goal).unit() * (g.radius_mm + 40.0);
+    let mut all = vec![goalie_spot];
+    all.extend_from_slice(blockers);
+    1.0 - best_shot(ball, post_a, post_b, &all, g.radius_mm + g.ball_radius_mm).open_share()
+}
+
+/// Spots where a team mate could take a pass and shoot, best first, at
+/// least 1.2 m apart, near last tick's spots where they are as good.
+fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
+    let Some(ball) = ctx.ball else { return vec![] };
+    let f = &ctx.cfg.field;
+    let s = (ctx.their_goal.x).signum();
+    let others: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
+    let mut candidates = Vec::new();
+    for xi in 0..8 {
+        for yi in 0..7 {
+            let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
+            let y = (-0.8 + 1.6 * f64::from(yi) / 6.0) * f.half_width_mm();
+            let spot = ctx.legal_spot(Vec2::new(x, y));
+            let d_ball = spot.dist(ball);
+            let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
+            let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
+            let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
+            let free = (crowd / 600.0).clamp(0.2, 1.0);
+            let mut q = shot_quality(ctx, spot, None) * reach * (0.3 + 0.7 * lane) * free;
+            if mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0) {
+                q += 0.03;
+            }
+            candidates.push((spot, q));
+        }
+    }
+    candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.x.total_cmp(&b.0.x)).then(a.0.y.total_cmp(&b.0.y)));
+    let mut chosen: Vec<(Vec2, f64)> = Vec::new();
+    for (spot, q) in candidates {
+        if chosen.len() == count {
+            break;
+        }
+        if chosen.iter().all(|(c, _)| c.dist(spot) >= 1200.0) && spot.dist(ball) > 700.0 {
+            chosen.push((spot, q));
+        }
+    }
+    chosen
+}
+
+/// Opponents who could receive and shoot, most dangerous first (the one on the ball excluded).
+fn threats(ctx: &Ctx) -> Vec<Vec2> {
+    let Some(ball) = ctx.ball else { return vec![] };
+    let on_ball = ctx.theirs.iter().min_by(|a, b| a.pos.dist(ball).total_cmp(&b.pos.dist(ball))).map(|b| b.robot_id);
+    let mut t: Vec<(f64, Vec2)> = ctx
+        .theirs
+        .iter()
+        .filter(|b| Some(b.robot_id) != on_ball && b.pos.dist(ctx.own_goal) < ctx.cfg.field.half_length_mm() * 1.1)
+        .map(|b| (b.pos.dist(ctx.own_goal), b.pos))
+        .collect();
+    t.sort_by(|a, b| a.0.total_cmp(&b.0));
+    t.into_iter().map(|(_, p)| p).collect()
+}
+
+/// The defence's spots for `k` robots: up to two blockers on the shot line, then markers.
+fn defence_spots(ctx: &Ctx, k: usize, threats: &[Vec2]) -> Vec<(Vec2, &'static str, Option<Vec2>)> {
+    let ball = ctx.ball.unwrap_or(Vec2::ZERO);
+    let r = ctx.cfg.robot.radius_mm;
+    let blockers = if ctx.cfg.enabled("marking") { k.min(2) } else { k };
+    let mut spots = Vec::new();
+    for i in 0..blockers {
+        let offset = match (blockers, i) {
+            (1, _) => 0.0,
+            (_, 0) => r + 5.0,
+            (_, 1) => -(r + 5.0),
+            (_, i) => (i as f64 - 0.5) * 2.0 * r * if i % 2 == 0 { 1.0 } else { -1.0 },
+        };
+        spots.push((ctx.block_spot(ball, offset), "block", None));
+    }
+    for t in threats.iter().take(k - blockers) {
+        spots.push((Vec2::ZERO, "mark", Some(*t)));
+    }
+    // Without threats enough, spare defenders stand on the shot line further out.
+    while spots.len() < k {
+        let n = spots.len() as f64;
+        let spot = ctx.legal_spot(ctx.own_goal + (ball - ctx.own_goal) * (0.45 + 0.1 * n));
+        spots.push((spot, "cover", None));
+    }
+    spots
+}
+
+fn defence_estimate(ctx: &Ctx, spots: &[(Vec2, &'static str, Option<Vec2>)], threats: &[Vec2]) -> f64 {
+    let blocks: Vec<Vec2> = spots.iter().filter(|s| s.1 == "block").map(|s| s.0).collect();
+    let marks = spots.iter().filter(|s| s.1 == "mark").count();
+    let marked = if threats.is_empty() { 1.0 } else { marks as f64 / threats.len() as f64 };
+    0.65 * goal_coverage(ctx, &blocks) + 0.35 * marked
+}
+
+/// The ball in play: one ball handler, an attack of `k` robots (handler,
+/// passing game, support) and a defence with the rest, `k` chosen by the
+/// success estimates weighted by whether we are on offence or defence.
+fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Intent>) {
+    let mut intents = Vec::new();
+    if field.is_empty() {
+        return (node("attack", &[], 0.0, "no field robots".into()), intents);
+    }
+    if let Some(p) = mem.pass
+        && (ctx.now_ns - p.kicked_ns > PASS_TIMEOUT
+            || !field.contains(&p.receiver)
+            || skills::has_ball(ctx, p.receiver))
+    {
+        mem.pass = None;
+    }
+    // The ball handler: whoever meets the ball soonest, the current one with a head start.
+    let g = &ctx.cfg.robot;
+    let handler = *field
+        .iter()
+        .min_by(|&&a, &&b| handler_cost(ctx, mem, a).total_cmp(&handler_cost(ctx, mem, b)).then(a.cmp(&b)))
+        .unwrap_or(&field[0]);
+    let p_ball = ball_chance(ctx, Some(handler));
+    let ball = ctx.ball.unwrap_or(Vec2::ZERO);
+    let direct_q = shot_quality(ctx, ball, Some(handler));
+    let passing = ctx.cfg.enabled("passing_game");
+    let spots = receive_spots(ctx, mem, field.len().saturating_sub(1));
+    let threats = threats(ctx);
+    let in_their_half = (ball - ctx.own_goal).dot(-ctx.own_goal) > 0.0;
+    let (offence_weight, situation) = if p_ball > 0.6 {
+        (if in_their_half { 0.7 } else { 0.6 }, "offence")
+    } else if p_ball < 0.4 {
+        (if in_their_half { 0.45 } else { 0.35 }, "defence")
+    } else {
+        (0.5, "contest")
+    };
+    let zone = zone_name(ctx, ball);
+    let situation_key = format!("{situation}_{zone}");
+    let attack_prior = ctx.cfg.policy.factor("attack", &situation_key);
+    let defence_prior = ctx.cfg.policy.factor("defence", &situation_key);
+    let n = field.len();
+    // Weigh every split of the field robots between attack and defence.
+    let min_attack = 1;
+    let max_attack = if ctx.cfg.enabled("defence") { n } else { n.max(1) };
+    let mut options: Vec<(usize, f64, f64, f64)> = Vec::new();
+    for k in min_attack..=max_attack {
+        let mut miss = 1.0 - direct_q;
+        for (_, q) in spots.iter().take(k - 1) {
+            miss *= 1.0 - if passing { 0.7 * q } else { 0.2 * q };
+        }
+        let attack = (p_ball * (1.0 - miss) * attack_prior).clamp(0.0, 1.0);
+        let defence = if ctx.cfg.enabled("defence") {
+            let ds = defence_spots(ctx, n - k, &threats);
+            (defence_estimate(ctx, &ds, &threats) * defence_prior).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let score = offence_weight * attack + (1.0 - offence_weight) * defence;
+        options.push((k, score, attack, defence));
+    }
+    // The current split wins unless another beats it by the hysteresis margin.
+    let biased = |o: &(usize, f64, f64, f64)| o.1 + if mem.attackers == Some(o.0) { ctx.cfg.hysteresis } else { 0.0 };
+    let best = options
+        .iter()
+        .copied()
+        .max_by(|a, b| biased(a).total_cmp(&biased(b)).then(b.0.cmp(&a.0)))
+        .unwrap_or((1, 0.0, 0.0, 0.0));
+    let kept = mem.attackers == Some(best.0);
+    let (k_attack, score, attack_est, defence_est) = best;
+    mem.attackers = Some(k_attack);
+    mem.handler = Some(handler);
+
+    // Spots for everyone but the handler, and who goes where.
+    let mut roles: Vec<Role> = Vec::new();
+    for (spot, _) in spots.iter().take(k_attack - 1) {
+        roles.push((if passing { "receive" } else { "support" }, *spot, None));
+    }
+    let d_spots = if ctx.cfg.enabled("defence") { defence_spots(ctx, n - k_attack, &threats) } else { vec![] };
+    for (spot, name, threat) in &d_spots {
+        roles.push((name, *spot, *threat));
+    }
+    let others: Vec<u8> = field.iter().copied().filter(|&id| id != handler).collect();
+    // Robots left over (no attack spot found) support near the ball.
+    while roles.len() < others.len() {
+        let spot =
+            ctx.legal_spot(ball + (ctx.their_goal - ball).unit() * 1500.0 + Vec2::new(0.0, 600.0 * roles.len() as f64));
+        roles.push(("support", spot, None));
+    }
+    let assignment = assign(ctx, mem, &others, &roles);
+
+    // The handler's aim: a shot, or a pass to the best receiver when that is clearly better.
+    let mut aim = Aim::Shot(skills::shot_from(ctx, ball, Some(handler)));
+    let mut aim_reason = format!("shot quality {direct_q:.2}");
+    let mut pass_to = None;
+    let kickoff = ctx.phase == Phase::Kickoff { ours: true };
+    let blockers: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
+    if passing {
+        let best_receiver = assignment
+            .iter()
+            .filter(|(_, role)| role.0 == "receive")
+            .map(|(id, role)| {
+                let lane = lane_clearance(ball, role.1, &blockers, g.radius_mm, 250.0);
+                (*id, role.1, 0.7 * lane * shot_quality(ctx, role.1, Some(*id)))
+            })
+            .max_by(|a, b| a.2.total_cmp(&b.2).then(b.0.cmp(&a.0)));
+        if let Some((receiver, spot, value)) = best_receiver
+            && !kickoff
+            && value > 0.2
+            && value > direct_q * 2.0
+            && direct_q < 0.06
+        {
+            aim = Aim::Pass { to: spot };
+            aim_reason = format!("pass to {receiver}: value {value:.2} over shot {direct_q:.2}");
+            pass_to = Some(receiver);
+        }
+    }
+    if kickoff {
+        // The receivers wait in our half until the ball is in play: play it forward into space.
+        let forward = (ctx.their_goal - ball).unit();
+        let side = if receive_side(ctx, &assignment) >= 0.0 { 1.0 } else { -1.0 };
+        let to = ctx.legal_spot(ball + forward * 1200.0 + forward.perp() * (side * 700.0));
+        aim = Aim::Pass { to };
+        aim_reason = "kick-off: play it forward".into();
+    } else if direct_q < 0.02 && ball.dist(ctx.their_goal) > 2500.0 && !matches!(aim, Aim::Pass { .. }) {
+        // Nothing open from here: carry it forward first.
+        let to = ctx.legal_spot(ball + (ctx.their_goal - ball).unit() * 800.0);
+        aim = Aim::Pass { to };
+        aim_reason = "no open shot: play it forward".into();
+    }
+    let handler_intent = skills::handle_ball(ctx, handler, aim);
+    let mut handler_node = leaf(&handler_intent, attack_est);
+    handler_node.behaviour = "ball_handler".into();
+    handler_node.reason = format!("{}: {aim_reason}", handler_intent.action);
+    // Once the pass is kicked, the receiver becomes the ball handler until it has the ball.
+    if handler_intent.kick_mm_per_s > 0.0
+        && let (Aim::Pass { to }, Some(receiver)) = (aim, pass_to)
+    {
+        mem.pass = Some(Pass { receiver, spot: to, kicked_ns: ctx.now_ns });
+    }
+    intents.push(handler_intent);
+    mem.roles.insert(handler, "ball_handler");
+
+    let mut attack_children = vec![handler_node];
+    let mut passing_node: Option<DecisionNode> = None;
+    let mut defence_children = Vec::new();
+    let mut defence_ids = Vec::new();
+    let mut attack_ids = vec![handler];
+    for (id, (role, spot, threat)) in &assignment {
+        let mut intent = match *role {
+            "receive" => {
+                let spot = match mem.pass {
+                    Some(p) if p.receiver == *id => p.spot,
+                    _ => *spot,
+                };
+                skills::receive(ctx, *id, spot)
+            }
+            "support" => skills::receive(ctx, *id, *spot),
+            "block" | "cover" => {
+                let mut i = Intent::go_to(ctx, *id, *spot, (ball - *spot).angle(), role);
+                i.target = *spot;
+                i
+            }
+            _ => skills::mark(ctx, *id, threat.unwrap_or(*spot)),
+        };
+        if kickoff {
+            let s = ctx.own_side.sign();
+            if intent.target.x * s < g.radius_mm + 50.0 {
+                intent.target.x = s * (g.radius_mm + 50.0);
+            }
+        }
+        mem.roles.insert(*id, role);
+        let est = match *role {
+            "receive" | "support" => spots.iter().find(|s| s.0 == *spot).map(|s| s.1).unwrap_or(0.0),
+            _ => defence_est,
+        };
+        let child = leaf(&intent, est);
+        match *role {
+            "receive" => {
+                attack_ids.push(*id);
+                passing_node.get_or_insert_with(|| node("passing_game", &[], 0.0, String::new())).children.push(child);
+            }
+            "support" => {
+                attack_ids.push(*id);
+                attack_children.push(child);
+            }
+            _ => {
+                defence_ids.push(*id);
+                defence_children.push(child);
+            }
+        }
+        intents.push(intent);
+    }
+    if let Some(mut p) = passing_node {
+        let mut ids: Vec<u8> = p.children.iter().flat_map(|c| c.robot_ids.clone()).collect();
+        ids.push(handler);
+        ids.sort_unstable();
+        p.robot_ids = ids;
+        p.success_estimate = p.children.iter().map(|c| c.success_estimate).fold(0.0, f64::max).clamp(0.0, 1.0);
+        p.reason = format!("{} receivers ready; handler {handler}", p.children.len());
+        attack_children.push(p);
+    }
+    let mut attack = node(
+        "attack",
+        &attack_ids,
+        attack_est,
+        format!("handler {handler} reaches the ball first with p {p_ball:.2}; situation {situation_key}"),
+    );
+    attack.children = attack_children;
+    let mut defence = node(
+        "defence",
+        &defence_ids,
+        defence_est,
+        format!("{} threats, goal coverage {:.2}", threats.len(), goal_coverage(ctx, &[])),
+    );
+    defence.children = defence_children;
+    let mut split = node(
+        "attack_defence",
+        field,
+        score.clamp(0.0, 1.0),
+        format!(
+            "{k_attack} attacking, {} defending scored {score:.3} ({situation}, offence weight {offence_weight:.2}{})",
+            n - k_attack,
+            if options.len() == 1 {
+                ", the only option"
+            } else if kept {
+                ", kept: no other split beats it by the hysteresis margin"
+            } else {
+                ""
+            }
+        ),
+    );
+    let mut alternatives: Vec<Alternative> = options
+        .iter()
+        .filter(|o| o.0 != k_attack)
+        .map(|o| Alternative {
+            behaviour: format!("attack {} + defence {}", o.0, n - o.0),
+            robot_ids: field.to_vec(),
+            success_estimate: o.1.clamp(0.0, 1.0),
+        })
+        .collect();
+    alternatives.sort_by(|a, b| b.success_estimate.total_cmp(&a.success_estimate).then(a.behaviour.cmp(&b.behaviour)));
+    split.alternatives = alternatives;
+    split.children = vec![attack];
+    if !defence_ids.is_empty() {
+        split.children.push(defence);
+    }
+    (split, intents)
+}
+
+/// Which side (+ left of the attacking direction, − right) our receivers mostly stand.
+fn receive_side(ctx: &Ctx, assignment: &[(u8, Role)]) -> f64 {
+    let ball = ctx.ball.unwrap_or(Vec2::ZERO);
+    let forward = (ctx.their_goal - ball).unit();
+    assignment
+        .iter()
+        .filter(|(_, r)| r.0 == "receive" || r.0 == "support")
+        .filter_map(|(id, _)| ctx.our(*id))
+        .map(|b| (b.pos - ball).dot(forward.perp()))
+        .sum()
+}
+
+fn zone_name(ctx: &Ctx, ball: Vec2) -> &'static str {
+    let third = ctx.cfg.field.length_mm / 3.0;
+    let from_own = ball.dist(ctx.own_goal).min(ctx.cfg.field.length_mm);
+    if from_own < third {
+        "own_third"
+    } else if from_own < 2.0 * third {
+        "middle"
+    } else {
+        "their_third"
+    }
+}
+
+fn handler_cost(ctx: &Ctx, mem: &Memory, id: u8) -> f64 {
+    let Some(b) = ctx.our(id) else { return f64::INFINITY };
+    if mem.pass.is_some_and(|p| p.receiver == id) {
+        return -10.0;
+    }
+    let g = &ctx.cfg.robot;
+    // Against a ball on an opponent's dribbler the race is to the goal side of it.
+    let meet = match (skills::opponent_on_ball(ctx), ctx.ball) {
+        (Some(_), Some(ball)) => ball + (ctx.own_goal - ball).unit() * 300.0,
+        _ => skills::intercept(ctx, b.pos),
+    };
+    let mut t = travel_time_s(b.pos, meet, g.max_speed_mm_per_s, g.max_accel_mm_per_s2);
+    // Coming from the goal side of the ball costs a detour round it.
+    if let Some(ball) = ctx.ball {
+        let dir = (ctx.their_goal - ball).unit();
+        if (b.pos - ball).dot(dir) > 0.0 {
+            t += 0.4;
+        }
+        if ctx.cfg.field.in_defence_area(ctx.own_side, ball.point()) {
+            t += 5.0;
+        }
+    }
+    if mem.handler == Some(id) {
+        t -= HANDLER_STICKINESS_S;
+    }
+    t
+}
+
+/// Robots to roles at the least total travel, a role change costing extra;
+/// exhaustive for the team sizes we play (at most 7! orders), greedy beyond.
+fn assign(ctx: &Ctx, mem: &Memory, robots: &[u8], roles: &[Role]) -> Vec<(u8, Role)> {
+    let n = robots.len().min(roles.len());
+    let spot_of = |r: &Role| r.2.unwrap_or(r.1);
+    let cost = |robot: u8, role: &Role| {
+        let Some(b) = ctx.our(robot) else { return 1e9 };
+        let change = if mem.roles.get(&robot).is_some_and(|r| *r == role.0) { 0.0 } else { ROLE_CHANGE_COST_M };
+        b.pos.dist(spot_of(role)) / 1000.0 + change
+    };
+    let mut order: Vec<usize> = (0..roles.len()).collect();
+    let mut best: Vec<usize> = (0..n).collect();
+    if robots.len() <= 7 && roles.len() <= 7 {
+        let mut best_cost = f64::INFINITY;
+        permute(&mut order, 0, n, &mut |perm| {
+            let c: f64 = (0..n).map(|i| cost(robots[i], &roles[perm[i]])).sum();
+            if c < best_cost - 1e-9 {
+                best_cost = c;
+                best = perm[..n].to_vec();
+            }
+        });
+    } else {
+        let mut free: Vec<usize> = (0..roles.len()).collect();
+        best.clear();
+        for &r in robots.iter().take(n) {
+            let (i, _) = free
+                .iter()
+                .enumerate()
+                .min_by(|a, b| cost(r, &roles[*a.1]).total_cmp(&cost(r, &roles[*b.1])))
+                .map(|(i, &role)| (i, role))
+                .unwrap_or((0, 0));
+            best.push(free.remove(i));
+        }
+    }
+    (0..n).map(|i| (robots[i], roles[best[i]])).collect()
+}
+
+/// Calls `visit` with every ordering of the first `n` places of `items` (the rest in any order).
+fn permute(items: &mut [usize], k: usize, n: usize, visit: &mut impl FnMut(&[usize])) {
+    if k == n {
+        visit(items);
+        return;
+    }
+    for i in k..items.len() {
+        items.swap(k, i);
+        permute(items, k + 1, n, visit);
+        items.swap(k, i);
+    }
+}
+
+/// Stopped play and the other side's restarts: a defensive shape clear of
+/// the ball; for our own restarts a kicker lines up behind it.
+fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Intent>) {
+    let mut intents = Vec::new();
+    let ball = ctx.ball.unwrap_or(Vec2::ZERO);
+    let g = &ctx.cfg.robot;
+    let ours_to_take = matches!(ctx.phase, Phase::PrepareKickoff { ours: true } | Phase::PreparePenalty { ours: true });
+    let mut remaining: Vec<u8> = field.to_vec();
+    let mut children = Vec::new();
+    if ours_to_take && !remaining.is_empty() {
+        let kicker = *remaining
+            .iter()
+            .min_by(|&&a, &&b| handler_cost(ctx, mem, a).total_cmp(&handler_cost(ctx, mem, b)).then(a.cmp(&b)))
+            .unwrap_or(&remaining[0]);
+        remaining.retain(|&id| id != kicker);
+        let dir = (ctx.their_goal - ball).unit();
+        let spot = ball - dir * (g.front_mm + g.ball_radius_mm + 150.0);
+        let mut intent = Intent::go_to(ctx, kicker, spot, dir.angle(), "line_up");
+        intent.target = spot;
+        intent.avoid_ball_mm = g.radius_mm + 40.0;
+        children.push(leaf(&intent, 0.5));
+        intents.push(intent);
+        mem.handler = Some(kicker);
+        mem.roles.insert(kicker, "ball_handler");
+    }
+    let threats = threats(ctx);
+    let spots = defence_spots(ctx, remaining.len(), &threats);
+    let roles: Vec<Role> = spots
+        .into_iter()
+        .map(|(spot, name, threat)| match threat {
+            Some(t) => (name, ctx.legal_spot(t + (ctx.own_goal - t).unit() * 300.0), Some(t)),
+            None => (name, spot, None),
+        })
+        .collect();
+    for (id, (name, spot, _)) in assign(ctx, mem, &remaining, &roles) {
+        let intent = Intent::go_to(ctx, id, spot, (ball - spot).angle(), name);
+        mem.roles.insert(id, name);
+        children.push(leaf(&intent, 0.5));
+        intents.push(intent);
+    }
+    mem.pass = None;
+    let mut n = node(
+        "set_piece",
+        field,
+        0.5,
+        format!("{}: keep {:.0} mm from the ball", ctx.phase.name(), ctx.ball_clearance()),
+    );
+    n.children = children;
+    (n, intents)
+}

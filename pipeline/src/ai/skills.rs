@@ -1,0 +1,319 @@
+//! Single-robot behaviours: go to a point, face, get the ball, dribble,
+//! kick, receive, block, mark and the goalie. Each turns the situation into
+//! an [`Intent`] that the planner and motion control carry out.
+
+use super::Ctx;
+use super::eval::{Shot, ball_after, best_shot, travel_time_s};
+use crate::geom::{Vec2, wrap_angle};
+
+/// What one robot is to do this tick, before path planning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Intent {
+    /// The robot.
+    pub robot_id: u8,
+    /// Where to go, field frame.
+    pub target: Vec2,
+    /// Heading to turn to, radians.
+    pub face_rad: f64,
+    /// Speed limit for this move, millimetres per second.
+    pub max_speed_mm_per_s: f64,
+    /// Kick speed if the ball is on the kicker, millimetres per second; 0 for none.
+    pub kick_mm_per_s: f64,
+    /// Dribbler on.
+    pub dribble: bool,
+    /// Clearance to keep from the ball, millimetres (0: the ball may be touched).
+    pub avoid_ball_mm: f64,
+    /// Keep out of both defence areas (everyone but the goalie).
+    pub avoid_defence_areas: bool,
+    /// Drive straight at the target without planning (the last push onto the ball).
+    pub direct: bool,
+    /// Stop now (halt).
+    pub halt: bool,
+    /// What the skill is doing, for the decision log.
+    pub action: &'static str,
+}
+
+impl Intent {
+    /// Go to `target` facing `face_rad` at full speed, keeping out of the defence areas.
+    pub fn go_to(ctx: &Ctx, robot_id: u8, target: Vec2, face_rad: f64, action: &'static str) -> Intent {
+        Intent {
+            robot_id,
+            target: ctx.legal_spot(target),
+            face_rad,
+            max_speed_mm_per_s: ctx.speed_limit(),
+            kick_mm_per_s: 0.0,
+            dribble: false,
+            avoid_ball_mm: ctx.ball_clearance(),
+            avoid_defence_areas: true,
+            direct: false,
+            halt: false,
+            action,
+        }
+    }
+
+    /// Stand still.
+    pub fn halt(robot_id: u8, at: Vec2, heading_rad: f64) -> Intent {
+        Intent {
+            robot_id,
+            target: at,
+            face_rad: heading_rad,
+            max_speed_mm_per_s: 0.0,
+            kick_mm_per_s: 0.0,
+            dribble: false,
+            avoid_ball_mm: 0.0,
+            avoid_defence_areas: true,
+            direct: true,
+            halt: true,
+            action: "halt",
+        }
+    }
+}
+
+/// Where a ball handler sends the ball.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Aim {
+    /// At the goal, through the widest open interval.
+    Shot(Shot),
+    /// To a team mate at a point, arriving at a receivable speed.
+    Pass {
+        /// Where the receiver waits.
+        to: Vec2,
+    },
+    /// Just move it away from our goal.
+    Clear {
+        /// Somewhere up the field.
+        to: Vec2,
+    },
+}
+
+impl Aim {
+    fn point(&self) -> Vec2 {
+        match *self {
+            Aim::Shot(s) => s.aim,
+            Aim::Pass { to } | Aim::Clear { to } => to,
+        }
+    }
+}
+
+/// Whether robot `id` has the ball on its dribbler.
+pub fn has_ball(ctx: &Ctx, id: u8) -> bool {
+    let (Some(r), Some(ball)) = (ctx.our(id), ctx.ball) else { return false };
+    let local = (ball - r.pos).rotate(-r.heading_rad);
+    let g = &ctx.cfg.robot;
+    local.x >= g.front_mm - 10.0 && local.x <= g.front_mm + g.ball_radius_mm + 30.0 && local.y.abs() <= 45.0
+}
+
+/// Where the ball can be met: the first point of its rolling path that a
+/// robot at `from` reaches no later than the ball does (or where it stops).
+pub fn intercept(ctx: &Ctx, from: Vec2) -> Vec2 {
+    let Some(ball) = ctx.ball else { return from };
+    let g = &ctx.cfg.robot;
+    if ctx.ball_vel.norm() < 100.0 {
+        return ball;
+    }
+    let mut last = ball;
+    for k in 0..=40 {
+        let t = f64::from(k) * 0.075;
+        let at = ctx.cfg.field_clamp(ball_after(ball, ctx.ball_vel, ctx.cfg.ball_roll_decel_mm_per_s2, t), 0.0);
+        if travel_time_s(from, at, g.max_speed_mm_per_s, g.max_accel_mm_per_s2) <= t + 0.05 {
+            return at;
+        }
+        last = at;
+    }
+    last
+}
+
+/// Get the ball onto the dribbler, turn to the aim and kick: the ball
+/// handler's state machine, whose state is read from the world every tick
+/// (approach, push, aim, kick), so a lost ball simply starts it over.
+pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
+    let Some(r) = ctx.our(id) else { return Intent::halt(id, Vec2::ZERO, 0.0) };
+    let Some(ball_now) = ctx.ball else {
+        return Intent::go_to(ctx, id, r.pos, r.heading_rad, "search");
+    };
+    let g = &ctx.cfg.robot;
+    if has_ball(ctx, id) {
+        let target = aim.point();
+        let face = (target - r.pos).angle();
+        let error = wrap_angle(face - r.heading_rad).abs();
+        let (kick, tolerance, action) = match aim {
+            Aim::Shot(s) => (g.max_kick_mm_per_s, (s.open_rad * 0.4).clamp(0.02, 0.1), "shoot"),
+            Aim::Pass { to } => {
+                // Arrive at about 1.5 m/s after rolling the distance.
+                let d = to.dist(r.pos);
+                let v = libm::sqrt(1500.0 * 1500.0 + 2.0 * ctx.cfg.ball_roll_decel_mm_per_s2 * d * 1.6);
+                (v.min(g.max_kick_mm_per_s), 0.05, "pass")
+            }
+            Aim::Clear { .. } => (g.max_kick_mm_per_s * 0.7, 0.3, "clear"),
+        };
+        let mut intent = Intent::go_to(ctx, id, r.pos, face, action);
+        intent.avoid_ball_mm = 0.0;
+        intent.dribble = true;
+        intent.direct = true;
+        intent.max_speed_mm_per_s = 600.0;
+        if error <= tolerance {
+            intent.kick_mm_per_s = kick;
+        } else {
+            intent.action = "aim";
+        }
+        return intent;
+    }
+    let reach = g.front_mm + g.ball_radius_mm;
+    if let Some(holder) = opponent_on_ball(ctx) {
+        return tackle(ctx, id, holder);
+    }
+    let ball = intercept(ctx, r.pos);
+    let mut dir = (aim.point() - ball).unit();
+    if dir == Vec2::ZERO {
+        dir = (ctx.their_goal - ball).unit();
+    }
+    let behind = ball - dir * (reach + 70.0);
+    let to_ball = ball - r.pos;
+    let lateral = to_ball.cross(dir).abs();
+    let aligned = wrap_angle(dir.angle() - r.heading_rad).abs() < 0.3;
+    let behind_ball = to_ball.dot(dir) > reach * 0.5;
+    if behind_ball && aligned && lateral < 70.0 && to_ball.norm() < reach + 250.0 {
+        // On the line and facing the aim: drive through the ball with the dribbler on.
+        let mut intent = Intent::go_to(ctx, id, ball_now + dir * 60.0, dir.angle(), "push");
+        intent.target = ball_now + dir * 60.0;
+        intent.avoid_ball_mm = 0.0;
+        intent.dribble = true;
+        intent.direct = true;
+        intent.max_speed_mm_per_s = 1200.0;
+        return intent;
+    }
+    // Circle round the ball to the spot behind it; the planner keeps clear of the ball on the way.
+    // Far from it, face where the robot is going: turning on the way only slows it.
+    let face = if to_ball.norm() > 700.0 { (behind - r.pos).angle() } else { dir.angle() };
+    let mut intent = Intent::go_to(ctx, id, behind, face, "approach");
+    intent.avoid_ball_mm = if behind_ball && lateral < 150.0 { 0.0 } else { g.radius_mm + 60.0 };
+    intent.dribble = to_ball.norm() < 400.0;
+    intent
+}
+
+/// The opponent holding the ball on its dribbler, if one is.
+pub fn opponent_on_ball(ctx: &Ctx) -> Option<Vec2> {
+    let ball = ctx.ball?;
+    let g = &ctx.cfg.robot;
+    ctx.theirs
+        .iter()
+        .find(|b| {
+            let local = (ball - b.pos).rotate(-b.heading_rad);
+            local.x > 0.0 && local.x <= g.front_mm + g.ball_radius_mm + 30.0 && local.y.abs() <= 50.0
+        })
+        .map(|b| b.pos)
+}
+
+/// Win the ball from an opponent who holds it: come round to the side of
+/// our goal, then drive into the ball (a touch knocks it off a dribbler).
+fn tackle(ctx: &Ctx, id: u8, holder: Vec2) -> Intent {
+    let Some(r) = ctx.our(id) else { return Intent::halt(id, Vec2::ZERO, 0.0) };
+    let ball = ctx.ball.unwrap_or(holder);
+    let g = &ctx.cfg.robot;
+    // Where the holder is heading with it, a little ahead.
+    let guard = (ctx.own_goal - ball).unit();
+    let goal_side = (r.pos - ball).dot(guard) > 0.0;
+    let face = (ball - r.pos).angle();
+    if goal_side && (r.pos - ball).unit().dot(guard) > 0.5 {
+        let mut intent = Intent::go_to(ctx, id, ball, face, "tackle");
+        intent.target = ball + (ball - r.pos).unit() * 40.0;
+        intent.avoid_ball_mm = 0.0;
+        intent.dribble = true;
+        intent.direct = true;
+        return intent;
+    }
+    let spot = ball + guard * (g.radius_mm + g.front_mm + 200.0);
+    let mut intent = Intent::go_to(ctx, id, spot, face, "tackle");
+    intent.avoid_ball_mm = 0.0;
+    intent
+}
+
+/// Wait at `spot` facing the ball; when the ball comes this way, step onto its line to take it.
+pub fn receive(ctx: &Ctx, id: u8, spot: Vec2) -> Intent {
+    let Some(r) = ctx.our(id) else { return Intent::halt(id, spot, 0.0) };
+    let Some(ball) = ctx.ball else { return Intent::go_to(ctx, id, spot, 0.0, "wait") };
+    let v = ctx.ball_vel;
+    if v.norm() > 400.0 && (r.pos - ball).dot(v) > 0.0 {
+        // The closest point of the ball's path to us.
+        let dir = v.unit();
+        let along = (r.pos - ball).dot(dir);
+        let meet = ball + dir * along;
+        let mut intent = Intent::go_to(ctx, id, meet, (-dir).angle(), "receive");
+        intent.avoid_ball_mm = 0.0;
+        intent.dribble = true;
+        return intent;
+    }
+    Intent::go_to(ctx, id, spot, (ball - spot).angle(), "wait")
+}
+
+/// Stand on the line from `threat` to our goal, `offset_mm` to its side, just outside the defence area.
+pub fn block(ctx: &Ctx, id: u8, threat: Vec2, offset_mm: f64) -> Intent {
+    let spot = ctx.block_spot(threat, offset_mm);
+    Intent::go_to(ctx, id, spot, (threat - spot).angle(), "block")
+}
+
+/// Stay between an opponent and the ball, goal side, to deny a pass and a shot.
+pub fn mark(ctx: &Ctx, id: u8, opponent: Vec2) -> Intent {
+    let ball = ctx.ball.unwrap_or(ctx.their_goal);
+    let towards = ((ball - opponent).unit() + (ctx.own_goal - opponent).unit()).unit();
+    let spot = opponent + towards * (ctx.cfg.robot.radius_mm * 2.0 + 120.0);
+    Intent::go_to(ctx, id, spot, (ball - spot).angle(), "mark")
+}
+
+/// The goalie: on the goal line where the ball would cross it, out to
+/// narrow the angle, and clearing a slow ball in the defence area.
+pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
+    let f = &ctx.cfg.field;
+    let g = &ctx.cfg.robot;
+    let Some(r) = ctx.our(id) else { return Intent::halt(id, ctx.own_goal, 0.0) };
+    let ball = ctx.ball.unwrap_or(Vec2::ZERO);
+    let v = ctx.ball_vel;
+    let out = -ctx.own_goal.unit();
+    let slow_in_area = v.norm() < 400.0 && f.in_defence_area(ctx.own_side, ball.point());
+    let mut intent = if slow_in_area && ctx.ball.is_some() {
+        let to = Vec2::new(0.0, if ball.y >= 0.0 { f.half_width_mm() * 0.8 } else { -f.half_width_mm() * 0.8 });
+        handle_ball(ctx, id, Aim::Clear { to })
+    } else {
+        let reach = f.goal_width_mm / 2.0 - g.radius_mm * 0.5;
+        let line_x = ctx.own_goal.x + out.x * (g.radius_mm + 40.0);
+        let free_rolling = opponent_on_ball(ctx).is_none() && v.norm() > 1000.0;
+        let crossing = (v.x.abs() > 1e-6).then(|| (line_x - ball.x) / v.x).filter(|t| *t > 0.0 && *t < 1.5);
+        let y = match crossing {
+            // A ball already on its way: be where it crosses the line.
+            Some(t) if free_rolling && v.dot(-out) > 300.0 => ball.y + v.y * t,
+            // Otherwise on the bisector of the angle the posts make from the ball.
+            _ => {
+                let half = f.goal_width_mm / 2.0;
+                let u1 = (ctx.own_goal + Vec2::new(0.0, -half) - ball).unit();
+                let u2 = (ctx.own_goal + Vec2::new(0.0, half) - ball).unit();
+                let bisector = (u1 + u2).unit();
+                if bisector.x.abs() > 1e-6 { ball.y + bisector.y * (line_x - ball.x) / bisector.x } else { 0.0 }
+            }
+        };
+        let spot = Vec2::new(line_x, y.clamp(-reach, reach));
+        let mut intent = Intent::go_to(ctx, id, spot, (ball - r.pos).angle(), "guard");
+        intent.target = spot;
+        intent.avoid_ball_mm = 0.0;
+        intent
+    };
+    intent.avoid_defence_areas = false;
+    if ctx.ball_clearance() > 0.0 {
+        intent.kick_mm_per_s = 0.0;
+    }
+    intent
+}
+
+/// The best shot at the goal from `from`, with every robot but the shooter as a blocker.
+pub fn shot_from(ctx: &Ctx, from: Vec2, shooter: Option<u8>) -> Shot {
+    let f = &ctx.cfg.field;
+    let half_mouth = f.goal_width_mm / 2.0 - ctx.cfg.robot.ball_radius_mm - 20.0;
+    let post_a = ctx.their_goal + Vec2::new(0.0, -half_mouth);
+    let post_b = ctx.their_goal + Vec2::new(0.0, half_mouth);
+    let blockers: Vec<Vec2> = ctx
+        .theirs
+        .iter()
+        .map(|b| b.pos)
+        .chain(ctx.ours.iter().filter(|b| Some(b.robot_id) != shooter).map(|b| b.pos))
+        .collect();
+    best_shot(from, post_a, post_b, &blockers, ctx.cfg.robot.radius_mm + ctx.cfg.robot.ball_radius_mm)
+}

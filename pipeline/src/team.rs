@@ -1,0 +1,380 @@
+//! The whole team brain wired together: vision → tracking and world →
+//! behaviours → planning and motion control → radio.
+//!
+//! A [`Pipeline`] is driven only by its inputs: camera frames or ready
+//! detections, referee updates and ticks. Each [`tick`](Pipeline::tick)
+//! predicts the world to the tick's `now`, lets the AI choose, plans every
+//! robot's path with its own seeded ERRT planner, turns paths into velocity
+//! commands within the robots' limits, and encodes the radio packet, which
+//! it also remembers as sent so the world model predicts our robots by it.
+//!
+//! ```
+//! use pipeline::{Pipeline, PipelineConfig, Team, Tick, TimeNs};
+//!
+//! let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 7));
+//! let out = brain.tick(&Tick { tick_seq: 0, now_ns: TimeNs::ZERO });
+//! assert_eq!(out.radio.packet_seq, 0);
+//! assert!(pipeline::radio::decode(&out.radio.bytes).is_ok());
+//! ```
+
+use crate::ai::{Ai, AiConfig, Intent};
+use crate::geom::{Vec2, wrap_angle};
+use crate::planning::{DefenceAreas, ErrtConfig, ErrtPlanner, MotionLimits, Obstacle, PlanRequest, velocity_towards};
+use crate::vision::Vision;
+use crate::world::{WorldConfig, WorldModel};
+use crate::{
+    CameraFrame, Decision, Detections, FieldGeometry, PipelineError, RadioPacket, RefereeUpdate, RobotCommand,
+    RobotCommands, RobotState, Side, Team, Tick, TimeNs, WorldState,
+};
+use std::collections::BTreeMap;
+
+/// Turn rate per radian of heading error. With vision and radio some 70 ms
+/// late, a loop gain above about 1/(2·70 ms) rings; 6 per second keeps a margin.
+const TURN_GAIN_PER_S: f64 = 12.0;
+/// Speed per millimetre left to go near the end of a path, for the same reason.
+const POSITION_GAIN_PER_S: f64 = 6.0;
+
+/// Everything that sets how the team plays.
+#[derive(Debug, Clone)]
+pub struct PipelineConfig {
+    /// Seed of the planners' random draws.
+    pub seed: u64,
+    /// The world model.
+    pub world: WorldConfig,
+    /// The behaviours.
+    pub ai: AiConfig,
+    /// The path planner.
+    pub planner: ErrtConfig,
+    /// Motion limits of our robots.
+    pub motion: MotionLimits,
+    /// Top turn rate, radians per second.
+    pub max_omega_rad_per_s: f64,
+    /// Angular acceleration, radians per second squared.
+    pub max_alpha_rad_per_s2: f64,
+    /// The interval between ticks (and radio packets).
+    pub command_interval_ns: TimeNs,
+}
+
+impl PipelineConfig {
+    /// Defaults for `our_team` on a Division B field, defending negative x in the first half as blue does.
+    pub fn division_b(our_team: Team, seed: u64) -> PipelineConfig {
+        PipelineConfig::new(our_team, FieldGeometry::division_b(), seed)
+    }
+
+    /// Defaults for `our_team` on `field`; blue defends negative x in the first half.
+    pub fn new(our_team: Team, field: FieldGeometry, seed: u64) -> PipelineConfig {
+        let first_half_side = if our_team == Team::Blue { Side::Negative } else { Side::Positive };
+        let ai = AiConfig::new(our_team, first_half_side, field.clone());
+        let motion = MotionLimits {
+            max_speed_mm_per_s: ai.robot.max_speed_mm_per_s,
+            max_accel_mm_per_s2: ai.robot.max_accel_mm_per_s2 * 0.85,
+            ..MotionLimits::default()
+        };
+        PipelineConfig {
+            seed,
+            world: WorldConfig::new(our_team, field),
+            planner: ErrtConfig { robot_radius_mm: ai.robot.radius_mm, ..ErrtConfig::default() },
+            ai,
+            motion,
+            max_omega_rad_per_s: 8.0,
+            max_alpha_rad_per_s2: 40.0,
+            command_interval_ns: TimeNs(33_333_333),
+        }
+    }
+}
+
+/// What one tick produced, in the order it was made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickOutput {
+    /// The world predicted to the tick time.
+    pub world: WorldState,
+    /// The behaviour tree chosen.
+    pub decision: Decision,
+    /// Every robot's command and planned path.
+    pub commands: RobotCommands,
+    /// The radio packet carrying them.
+    pub radio: RadioPacket,
+}
+
+/// The team brain's state.
+pub struct Pipeline {
+    config: PipelineConfig,
+    vision: Option<Vision>,
+    world: WorldModel,
+    ai: Ai,
+    planners: BTreeMap<u8, ErrtPlanner>,
+    packet_seq: u32,
+}
+
+impl Pipeline {
+    /// A fresh brain without vision (it takes ready detections).
+    pub fn new(config: PipelineConfig) -> Pipeline {
+        Pipeline {
+            world: WorldModel::new(config.world.clone()),
+            ai: Ai::new(config.ai.clone()),
+            vision: None,
+            planners: BTreeMap::new(),
+            packet_seq: 0,
+            config,
+        }
+    }
+
+    /// A fresh brain that segments camera frames itself.
+    pub fn with_vision(config: PipelineConfig, vision: Vision) -> Pipeline {
+        Pipeline { vision: Some(vision), ..Pipeline::new(config) }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+
+    /// The world model (for its counters).
+    pub fn world(&self) -> &WorldModel {
+        &self.world
+    }
+
+    /// The AI (for the game state it follows).
+    pub fn ai(&self) -> &Ai {
+        &self.ai
+    }
+
+    /// A camera frame: vision finds what it shows and the world takes it.
+    pub fn on_frame(&mut self, frame: &CameraFrame) -> Result<Detections, PipelineError> {
+        let Some(vision) = &self.vision else {
+            return Err(PipelineError::UnsupportedFrame {
+                camera_id: frame.camera_id,
+                reason: "this pipeline was made without vision: build it with a colour calibration".into(),
+            });
+        };
+        let detections = vision.process(frame)?;
+        self.world.on_detections(&detections);
+        Ok(detections)
+    }
+
+    /// Frames from several cameras at once, processed in parallel; results in input order.
+    pub fn on_frames(&mut self, frames: &[&CameraFrame]) -> Vec<Result<Detections, PipelineError>> {
+        let Some(vision) = &self.vision else {
+            return frames.iter().map(|f| self.on_frame(f)).collect();
+        };
+        let results = vision.process_all(frames);
+        for d in results.iter().flatten() {
+            self.world.on_detections(d);
+        }
+        results
+    }
+
+    /// Detections from a camera (a detection-level source, or vision run elsewhere).
+    pub fn on_detections(&mut self, detections: &Detections) {
+        self.world.on_detections(detections);
+    }
+
+    /// A referee command.
+    pub fn on_referee(&mut self, update: &RefereeUpdate) {
+        self.ai.on_referee(update);
+    }
+
+    /// One step of the control loop at `tick.now_ns`.
+    pub fn tick(&mut self, tick: &Tick) -> TickOutput {
+        let now_ns = tick.now_ns;
+        let world = self.world.predict(now_ns);
+        let ai = self.ai.tick(&world);
+        let mut commands = Vec::with_capacity(ai.intents.len());
+        for intent in &ai.intents {
+            let Some(me) =
+                world.robots.iter().find(|r| r.team == self.config.ai.our_team && r.robot_id == intent.robot_id)
+            else {
+                continue;
+            };
+            commands.push(self.command_for(intent, me, &world));
+        }
+        commands.sort_by_key(|c| c.robot_id);
+        let commands = RobotCommands { now_ns, commands };
+        let decoded: Vec<_> = commands.commands.iter().map(crate::radio::quantise).collect();
+        // Ids above 127 cannot be carried; such robots are left out of the packet rather than failing the tick.
+        let carried: Vec<_> =
+            decoded.into_iter().filter(|c| c.robot_id < 0x80).take(crate::radio::MAX_ROBOTS).collect();
+        let bytes = crate::radio::encode(self.packet_seq as u8, &carried).unwrap_or_default();
+        let radio = RadioPacket { now_ns, packet_seq: self.packet_seq, bytes, decoded: carried };
+        self.packet_seq = self.packet_seq.wrapping_add(1);
+        self.world.on_commands(&commands);
+        TickOutput { world, decision: ai.decision, commands, radio }
+    }
+
+    fn command_for(&mut self, intent: &Intent, me: &RobotState, world: &WorldState) -> RobotCommand {
+        let here = Vec2::new(me.x_mm, me.y_mm);
+        let stop = RobotCommand {
+            robot_id: intent.robot_id,
+            forward_mm_per_s: 0.0,
+            left_mm_per_s: 0.0,
+            omega_rad_per_s: 0.0,
+            kick_mm_per_s: 0.0,
+            dribble: false,
+            path: vec![here.point()],
+        };
+        if intent.halt {
+            return stop;
+        }
+        let path = if intent.direct {
+            vec![here.point(), intent.target.point()]
+        } else {
+            let mut obstacles: Vec<Obstacle> = world
+                .robots
+                .iter()
+                .filter(|r| !(r.team == me.team && r.robot_id == me.robot_id))
+                .map(|r| Obstacle {
+                    x_mm: r.x_mm,
+                    y_mm: r.y_mm,
+                    vx_mm_per_s: r.vx_mm_per_s,
+                    vy_mm_per_s: r.vy_mm_per_s,
+                    radius_mm: self.config.ai.robot.radius_mm,
+                })
+                .collect();
+            if intent.avoid_ball_mm > 0.0
+                && let Some(ball) = &world.ball
+            {
+                obstacles.push(Obstacle {
+                    x_mm: ball.x_mm,
+                    y_mm: ball.y_mm,
+                    vx_mm_per_s: 0.0,
+                    vy_mm_per_s: 0.0,
+                    radius_mm: (intent.avoid_ball_mm - self.config.planner.robot_radius_mm)
+                        .max(self.config.ai.robot.ball_radius_mm),
+                });
+            }
+            let defence_areas = if intent.avoid_defence_areas {
+                DefenceAreas::AvoidBoth
+            } else {
+                DefenceAreas::AvoidOnly(self.ai.game().our_side().opposite())
+            };
+            let req =
+                PlanRequest { start: here.point(), goal: intent.target.point(), obstacles: &obstacles, defence_areas };
+            let (field, planner_config, seed) = (&self.config.ai.field, &self.config.planner, self.config.seed);
+            let planner = self.planners.entry(intent.robot_id).or_insert_with(|| {
+                ErrtPlanner::new(field.clone(), planner_config.clone(), seed, u64::from(intent.robot_id))
+            });
+            planner.plan(&req).path
+        };
+        let dt_s = self.config.command_interval_ns.as_secs_f64();
+        let limits = MotionLimits {
+            max_speed_mm_per_s: intent.max_speed_mm_per_s.min(self.config.motion.max_speed_mm_per_s),
+            ..self.config.motion.clone()
+        };
+        let (mut vx, mut vy) = velocity_towards(&path, (me.vx_mm_per_s, me.vy_mm_per_s), &limits, dt_s);
+        // Near the end, no faster than the position gain allows: vision and the radio are late, and
+        // closing the whole gap in one interval would overshoot and oscillate.
+        let left_mm = crate::planning::path_length_mm(&path);
+        let speed = libm::hypot(vx, vy);
+        let cap = left_mm * POSITION_GAIN_PER_S + 30.0;
+        if speed > cap && speed > 0.0 {
+            (vx, vy) = (vx * cap / speed, vy * cap / speed);
+        }
+        let omega = self.turn_rate(wrap_angle(intent.face_rad - me.heading_rad));
+        // Into the robot's frame at the middle of the interval, as it turns while it drives.
+        let mid_heading = me.heading_rad + omega * dt_s * 0.5;
+        let body = Vec2::new(vx, vy).rotate(-mid_heading);
+        let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+        RobotCommand {
+            robot_id: intent.robot_id,
+            forward_mm_per_s: finite(body.x),
+            left_mm_per_s: finite(body.y),
+            omega_rad_per_s: finite(omega),
+            kick_mm_per_s: finite(intent.kick_mm_per_s),
+            dribble: intent.dribble,
+            path,
+        }
+    }
+
+    /// The turn rate that closes `error_rad` as fast as the limits allow without overshooting.
+    /// It is not ramped from the tracked turn rate, which is too noisy for that: the firmware
+    /// limits the turn acceleration itself.
+    fn turn_rate(&self, error_rad: f64) -> f64 {
+        let (w_max, alpha) = (self.config.max_omega_rad_per_s, self.config.max_alpha_rad_per_s2);
+        let braking = libm::sqrt(2.0 * alpha * 0.8 * error_rad.abs());
+        (error_rad.abs() * TURN_GAIN_PER_S).min(braking).min(w_max) * error_rad.signum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{BallDetection, GameState, RefereeCommand, RobotDetection};
+
+    fn detections(frame_seq: u32, capture_ns: TimeNs) -> Detections {
+        let robot = |team, robot_id: u8, x_mm: f64| RobotDetection {
+            team,
+            robot_id,
+            x_mm,
+            y_mm: 200.0 * f64::from(robot_id),
+            heading_rad: 0.0,
+            confidence: 1.0,
+            image_x_px: 0.0,
+            image_y_px: 0.0,
+        };
+        let mut robots: Vec<RobotDetection> = (0..3).map(|id| robot(Team::Blue, id, -1500.0)).collect();
+        robots.extend((0..3).map(|id| robot(Team::Yellow, id, 1500.0)));
+        Detections {
+            camera_id: 0,
+            frame_seq,
+            capture_ns,
+            blobs: vec![],
+            robots,
+            balls: vec![BallDetection {
+                x_mm: 300.0,
+                y_mm: -200.0,
+                confidence: 1.0,
+                area_px: 20,
+                image_x_px: 0.0,
+                image_y_px: 0.0,
+            }],
+        }
+    }
+
+    fn run() -> Vec<TickOutput> {
+        let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
+        brain.on_referee(&RefereeUpdate {
+            command_seq: 1,
+            command: RefereeCommand::ForceStart,
+            stage: GameState::FirstHalf,
+            stage_remaining_ns: TimeNs::from_secs(300),
+            score_blue: 0,
+            score_yellow: 0,
+            designated_position: None,
+        });
+        let mut outs = Vec::new();
+        for k in 0..30u32 {
+            let now_ns = TimeNs(i64::from(k) * 16_666_667);
+            brain.on_detections(&detections(k, now_ns));
+            if k % 2 == 0 {
+                outs.push(brain.tick(&Tick { tick_seq: u64::from(k / 2), now_ns: now_ns + TimeNs::from_millis(5) }));
+            }
+        }
+        outs
+    }
+
+    /// Every tick's radio packet decodes to exactly the commands it records, one per seen robot
+    /// of ours, and the sequence numbers count up.
+    #[test]
+    fn radio_carries_the_commands() {
+        let outs = run();
+        for (k, out) in outs.iter().enumerate() {
+            let packet = crate::radio::decode(&out.radio.bytes).unwrap();
+            assert_eq!(packet.commands, out.radio.decoded);
+            assert_eq!(usize::from(packet.seq), k);
+            let ids: Vec<u8> = out.commands.commands.iter().map(|c| c.robot_id).collect();
+            if k > 2 {
+                assert_eq!(ids, vec![0, 1, 2], "tick {k}");
+            }
+            for c in &out.commands.commands {
+                assert!(c.forward_mm_per_s.is_finite() && c.omega_rad_per_s.is_finite());
+                assert!(libm::hypot(c.forward_mm_per_s, c.left_mm_per_s) <= 3000.0 + 1e-6);
+            }
+        }
+    }
+
+    /// The same inputs give the same outputs, field for field (the determinism contract).
+    #[test]
+    fn same_inputs_same_outputs() {
+        assert_eq!(run(), run());
+    }
+}

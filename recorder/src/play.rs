@@ -1,0 +1,374 @@
+//! Playing a match: our [`Pipeline`] against the simulator's built-in team,
+//! every input and output recorded.
+//!
+//! The loop is lockstep: the simulator steps its 1 ms physics; at every
+//! command interval the pipeline ticks with the simulation time as `now`,
+//! and its radio packet goes to our robots' firmware through the
+//! simulator's radio. Everything the pipeline consumes (detections or
+//! frames, referee updates, ticks) and everything it makes (detections from
+//! frames, world, decision, commands, radio) goes to the sink in the order
+//! it happened, so the log re-runs exactly.
+
+use crate::sim::{OpponentStyle, Preset, SimConfig, Simulation, TeamControl, auto_calibration};
+use crate::{LogEntry, RecorderError};
+use pipeline::vision::{BlobMode, Vision};
+use pipeline::{Message, Pipeline, PipelineConfig, Team, Tick, TimeNs};
+
+/// Who plays whom, and how the cameras deliver.
+#[derive(Debug, Clone)]
+pub struct MatchSetup {
+    /// The simulated world; the team we play is switched to external control.
+    pub sim: SimConfig,
+    /// The team our pipeline plays (`None`: both teams built in).
+    pub our_team: Option<Team>,
+    /// How the pipeline plays.
+    pub pipeline: PipelineConfig,
+}
+
+impl MatchSetup {
+    /// Our pipeline as `our_team` against the built-in `opponent` on `preset`, detection-level vision.
+    pub fn new(preset: Preset, seed: u64, our_team: Team, opponent: OpponentStyle) -> MatchSetup {
+        let mut sim = SimConfig::new(preset, seed);
+        match our_team {
+            Team::Blue => (sim.blue, sim.yellow) = (TeamControl::External, TeamControl::Builtin(opponent)),
+            Team::Yellow => (sim.blue, sim.yellow) = (TeamControl::Builtin(opponent), TeamControl::External),
+        }
+        let pipeline = pipeline_config(&sim.preset, our_team, seed);
+        MatchSetup { sim, our_team: Some(our_team), pipeline }
+    }
+}
+
+/// The pipeline's configuration for our team on a simulator preset.
+pub fn pipeline_config(preset: &Preset, our_team: Team, seed: u64) -> PipelineConfig {
+    let mut config = PipelineConfig::new(our_team, preset.field.clone(), seed);
+    let r = &preset.robot;
+    config.ai.robot = pipeline::ai::RobotGeometry {
+        radius_mm: r.radius_mm,
+        front_mm: r.front_mm,
+        ball_radius_mm: preset.ball.radius_mm,
+        max_speed_mm_per_s: r.max_speed_mm_per_s,
+        max_accel_mm_per_s2: r.max_accel_mm_per_s2,
+        max_kick_mm_per_s: r.max_kick_mm_per_s,
+    };
+    config.ai.ball_roll_decel_mm_per_s2 = preset.ball.roll_decel_mm_per_s2;
+    config.ai.goalie_id = 0;
+    config.motion.max_speed_mm_per_s = r.max_speed_mm_per_s;
+    config.motion.max_accel_mm_per_s2 = r.max_accel_mm_per_s2 * 0.85;
+    config.max_omega_rad_per_s = r.max_omega_rad_per_s * 0.8;
+    config.max_alpha_rad_per_s2 = r.max_alpha_rad_per_s2 * 0.8;
+    config.planner.robot_radius_mm = r.radius_mm;
+    config.world.robot.radius_mm = r.radius_mm;
+    config.world.robot.front_mm = r.front_mm;
+    config.world.robot.max_speed_mm_per_s = r.max_speed_mm_per_s;
+    config.world.robot.max_accel_mm_per_s2 = r.max_accel_mm_per_s2;
+    config.world.robot.max_omega_rad_per_s = r.max_omega_rad_per_s;
+    config.world.robot.max_alpha_rad_per_s2 = r.max_alpha_rad_per_s2;
+    config
+}
+
+/// How a match ended.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct MatchResult {
+    /// Match time played, seconds.
+    pub match_time_s: f64,
+    /// Blue's goals.
+    pub score_blue: u32,
+    /// Yellow's goals.
+    pub score_yellow: u32,
+    /// Our goals (0 when no team is ours).
+    pub goals_for: u32,
+    /// Their goals.
+    pub goals_against: u32,
+    /// Ticks the pipeline ran.
+    pub ticks: u64,
+    /// Radio commands sent (both teams) and lost on the way.
+    pub radio_sent: u64,
+    /// Radio commands lost.
+    pub radio_lost: u64,
+    /// Frames the pipeline could not use.
+    pub vision_errors: u64,
+    /// Radio packets our robots could not decode.
+    pub radio_errors: u64,
+    /// Match time of our first kick, seconds.
+    pub first_shot_s: Option<f64>,
+    /// Rule violations by our team, by kind (each counted once per robot per occurrence).
+    pub violations: std::collections::BTreeMap<String, u64>,
+}
+
+impl MatchResult {
+    /// Every violation, all kinds together.
+    pub fn total_violations(&self) -> u64 {
+        self.violations.values().sum()
+    }
+}
+
+/// Grace after a referee command before the rules it brings are checked (robots need time to comply).
+const COMPLY_S: f64 = 2.0;
+
+/// A match being played step by step.
+pub struct Match {
+    sim: Simulation,
+    pipeline: Option<Pipeline>,
+    our_team: Option<Team>,
+    interval: TimeNs,
+    next_tick: TimeNs,
+    tick_seq: u64,
+    batch: Vec<LogEntry>,
+    result: MatchResult,
+    /// The play state and since when it holds, for the rule checks.
+    play_since: (crate::sim::PlayState, TimeNs),
+    /// Violations in progress, so one lasting many ticks counts once.
+    violating: std::collections::BTreeSet<(&'static str, u8)>,
+}
+
+impl Match {
+    /// Sets up the simulator and, for rendered frames, vision calibrated from the simulator's truth.
+    pub fn new(setup: MatchSetup) -> Result<Match, RecorderError> {
+        let rendered = setup.sim.frames.is_some();
+        let preset = setup.sim.preset.clone();
+        let seed = setup.sim.seed;
+        let sim = Simulation::new(setup.sim);
+        let pipeline = match setup.our_team {
+            None => None,
+            Some(_) if rendered => {
+                let calibration = auto_calibration(&preset, &crate::sim::LightScenario::ALL, 3, seed);
+                let mut vision = Vision::new(&calibration, sim.cameras().to_vec(), preset.pattern.clone())
+                    .map_err(|reason| RecorderError::Config { path: "automatic calibration".into(), reason })?;
+                vision.mode = BlobMode::Adaptive;
+                Some(Pipeline::with_vision(setup.pipeline.clone(), vision))
+            }
+            Some(_) => Some(Pipeline::new(setup.pipeline.clone())),
+        };
+        Ok(Match {
+            sim,
+            pipeline,
+            our_team: setup.our_team,
+            interval: setup.pipeline.command_interval_ns,
+            next_tick: TimeNs::ZERO,
+            tick_seq: 0,
+            batch: Vec::new(),
+            result: MatchResult::default(),
+            play_since: (crate::sim::PlayState::Halt, TimeNs::ZERO),
+            violating: std::collections::BTreeSet::new(),
+        })
+    }
+
+    /// Simulation time.
+    pub fn now(&self) -> TimeNs {
+        self.sim.now()
+    }
+
+    /// Whether the match is over.
+    pub fn finished(&self) -> bool {
+        self.sim.finished()
+    }
+
+    /// The simulator (for its referee and radio counts).
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// Plays until `until` or the end of the match, handing every message to `sink` in order.
+    pub fn run_until<E>(&mut self, until: TimeNs, sink: &mut impl FnMut(LogEntry) -> Result<(), E>) -> Result<(), E> {
+        while self.sim.now() < until && !self.sim.finished() {
+            if self.sim.now() >= self.next_tick {
+                self.tick(sink)?;
+            }
+            self.sim.step(&mut self.batch);
+            for entry in std::mem::take(&mut self.batch) {
+                self.feed(entry, sink)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn tick<E>(&mut self, sink: &mut impl FnMut(LogEntry) -> Result<(), E>) -> Result<(), E> {
+        let now_ns = self.sim.now();
+        self.next_tick = self.next_tick + self.interval;
+        let (Some(pipeline), Some(team)) = (self.pipeline.as_mut(), self.our_team) else { return Ok(()) };
+        let tick = Tick { tick_seq: self.tick_seq, now_ns };
+        self.tick_seq += 1;
+        self.result.ticks += 1;
+        let out = pipeline.tick(&tick);
+        self.check_rules(team);
+        // The packet came from our own encoder; one the robots cannot read is counted, not fatal.
+        if self.sim.send_radio(team, &out.radio.bytes).is_err() {
+            self.result.radio_errors += 1;
+        }
+        if self.result.first_shot_s.is_none() && out.commands.commands.iter().any(|c| c.kick_mm_per_s > 0.0) {
+            self.result.first_shot_s = Some(now_ns.as_secs_f64());
+        }
+        sink(LogEntry::at(now_ns, Message::Tick(tick)))?;
+        sink(LogEntry::at(now_ns, Message::World(out.world)))?;
+        sink(LogEntry::at(now_ns, Message::Decision(out.decision)))?;
+        sink(LogEntry::at(now_ns, Message::Commands(out.commands)))?;
+        sink(LogEntry::at(now_ns, Message::Radio(out.radio)))
+    }
+
+    fn feed<E>(&mut self, entry: LogEntry, sink: &mut impl FnMut(LogEntry) -> Result<(), E>) -> Result<(), E> {
+        let Some(pipeline) = self.pipeline.as_mut() else { return sink(entry) };
+        match &entry.message {
+            Message::Detections(d) => pipeline.on_detections(d),
+            Message::Referee(u) => pipeline.on_referee(u),
+            Message::CameraFrame(frame) => {
+                let made = pipeline.on_frame(frame);
+                let (receive_ns, capture_ns) = (entry.receive_ns, entry.capture_ns);
+                sink(entry)?;
+                return match made {
+                    Ok(d) => sink(LogEntry { receive_ns, capture_ns, message: Message::Detections(d) }),
+                    Err(_) => {
+                        self.result.vision_errors += 1;
+                        Ok(())
+                    }
+                };
+            }
+            _ => {}
+        }
+        sink(entry)
+    }
+
+    /// Counts our robots breaking the rules the referee enforces: distance
+    /// to the ball and speed when play is stopped or the other side restarts,
+    /// field players in a defence area, our half before a kick-off.
+    fn check_rules(&mut self, team: Team) {
+        use crate::sim::PlayState;
+        let now = self.sim.now();
+        let play = self.sim.referee.play();
+        if play != self.play_since.0 {
+            self.play_since = (play, now);
+        }
+        let settled = (now - self.play_since.1).as_secs_f64() > COMPLY_S;
+        let physics = &self.sim.physics;
+        let f = &physics.field;
+        let own = crate::sim::defended_side(team, self.sim.referee.stage());
+        let ball = physics.ball.pos;
+        let goalie_id = 0;
+        let mut now_violating = std::collections::BTreeSet::new();
+        for r in physics.robots.iter().filter(|r| r.team == team && r.active) {
+            let keep_away = match play {
+                PlayState::Stop | PlayState::PrepareKickoff(_) => true,
+                PlayState::FreeKick(t) | PlayState::Kickoff(t) => t != team,
+                _ => false,
+            };
+            if settled && keep_away && r.pos.dist(ball) < 500.0 - 50.0 {
+                now_violating.insert(("ball_distance", r.robot_id));
+            }
+            if settled && play == PlayState::Stop && r.vel.norm() > 1500.0 + 100.0 {
+                now_violating.insert(("stop_speed", r.robot_id));
+            }
+            if r.robot_id != goalie_id
+                && matches!(play, PlayState::Running | PlayState::FreeKick(_) | PlayState::Kickoff(_))
+            {
+                let inside = |side| f.in_defence_area(side, r.pos.point());
+                if inside(own) || inside(own.opposite()) {
+                    now_violating.insert(("defence_area", r.robot_id));
+                }
+            }
+            if settled
+                && matches!(play, PlayState::PrepareKickoff(_))
+                && r.pos.x * own.sign() < -physics.robot_spec.radius_mm
+            {
+                now_violating.insert(("kickoff_half", r.robot_id));
+            }
+        }
+        for v in &now_violating {
+            if !self.violating.contains(v) {
+                *self.result.violations.entry(v.0.to_string()).or_default() += 1;
+            }
+        }
+        self.violating = now_violating;
+    }
+
+    /// The result so far.
+    pub fn result(&self) -> MatchResult {
+        let mut r = self.result.clone();
+        r.match_time_s = self.sim.now().as_secs_f64();
+        r.score_blue = self.sim.referee.score_blue;
+        r.score_yellow = self.sim.referee.score_yellow;
+        (r.goals_for, r.goals_against) = match self.our_team {
+            Some(Team::Blue) => (r.score_blue, r.score_yellow),
+            Some(Team::Yellow) => (r.score_yellow, r.score_blue),
+            None => (0, 0),
+        };
+        r.radio_sent = self.sim.radio_sent;
+        r.radio_lost = self.sim.radio_lost;
+        r
+    }
+}
+
+/// Plays one whole match (or until `until`) without recording it.
+pub fn play_unrecorded(setup: MatchSetup, until: Option<TimeNs>) -> Result<MatchResult, RecorderError> {
+    let mut game = Match::new(setup)?;
+    let until = until.unwrap_or(TimeNs::from_secs(1_000_000));
+    game.run_until(until, &mut |_entry| Ok::<(), RecorderError>(()))?;
+    Ok(game.result())
+}
+
+/// A tournament's summary: our results over many matches.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TournamentSummary {
+    /// Matches played.
+    pub matches: usize,
+    /// Won, drawn, lost.
+    pub wins: usize,
+    /// Drawn.
+    pub draws: usize,
+    /// Lost.
+    pub losses: usize,
+    /// Share of matches won.
+    pub win_rate: f64,
+    /// 95 % Wilson interval of the win rate.
+    pub win_rate_ci95: (f64, f64),
+    /// Mean goals for per match.
+    pub goals_for_mean: f64,
+    /// Mean goals against per match.
+    pub goals_against_mean: f64,
+    /// Mean goal difference and its 95 % interval (normal approximation).
+    pub goal_difference_mean: f64,
+    /// 95 % interval of the mean goal difference.
+    pub goal_difference_ci95: (f64, f64),
+    /// Rule violations, all matches, by kind.
+    pub violations: std::collections::BTreeMap<String, u64>,
+    /// Median match time of our first kick, seconds.
+    pub first_shot_median_s: Option<f64>,
+}
+
+/// Summarises match results.
+pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
+    let n = results.len();
+    let wins = results.iter().filter(|r| r.goals_for > r.goals_against).count();
+    let draws = results.iter().filter(|r| r.goals_for == r.goals_against).count();
+    let nf = n.max(1) as f64;
+    let p = wins as f64 / nf;
+    // Wilson score interval at z = 1.96.
+    let z = 1.96f64;
+    let denom = 1.0 + z * z / nf;
+    let centre = (p + z * z / (2.0 * nf)) / denom;
+    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / denom;
+    let diffs: Vec<f64> = results.iter().map(|r| f64::from(r.goals_for) - f64::from(r.goals_against)).collect();
+    let mean = diffs.iter().sum::<f64>() / nf;
+    let var = if n > 1 { diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (nf - 1.0) } else { 0.0 };
+    let se = (var / nf).sqrt();
+    let mut violations = std::collections::BTreeMap::new();
+    for r in results {
+        for (k, v) in &r.violations {
+            *violations.entry(k.clone()).or_default() += v;
+        }
+    }
+    let mut shots: Vec<f64> = results.iter().filter_map(|r| r.first_shot_s).collect();
+    shots.sort_by(f64::total_cmp);
+    TournamentSummary {
+        matches: n,
+        wins,
+        draws,
+        losses: n - wins - draws,
+        win_rate: p,
+        win_rate_ci95: ((centre - half).max(0.0), (centre + half).min(1.0)),
+        goals_for_mean: results.iter().map(|r| f64::from(r.goals_for)).sum::<f64>() / nf,
+        goals_against_mean: results.iter().map(|r| f64::from(r.goals_against)).sum::<f64>() / nf,
+        goal_difference_mean: mean,
+        goal_difference_ci95: (mean - 1.96 * se, mean + 1.96 * se),
+        violations,
+        first_shot_median_s: shots.get(shots.len() / 2).copied(),
+    }
+}
