@@ -659,6 +659,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
             meta.extra.insert("blue".into(), blue.to_string());
             meta.extra.insert("yellow".into(), yellow.to_string());
             meta.extra.insert("vision".into(), format!("{vision:?}").to_lowercase());
+            if let Some(team) = our_team {
+                // Everything a re-run of the pipeline needs beyond the recorded inputs.
+                meta.extra.insert("our_team".into(), format!("{team:?}").to_lowercase());
+                meta.extra.insert(
+                    "pipeline_config".into(),
+                    serde_json::to_string(&setup.pipeline).context("cannot write the pipeline configuration")?,
+                );
+            }
             let writer = recorder::LogWriter::create(&out, &meta, recorder::WriterOptions::default())?;
             let mut game = Match::new(setup)?;
             let total_s = duration.map(|d| d.as_secs_f64()).unwrap_or(2.0 * preset.half_duration_s + 5.0);

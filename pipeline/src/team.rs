@@ -35,7 +35,7 @@ const TURN_GAIN_PER_S: f64 = 12.0;
 const POSITION_GAIN_PER_S: f64 = 6.0;
 
 /// Everything that sets how the team plays.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PipelineConfig {
     /// Seed of the planners' random draws.
     pub seed: u64,

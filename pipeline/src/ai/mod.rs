@@ -36,10 +36,11 @@ pub use skills::Intent;
 
 use crate::geom::Vec2;
 use crate::{Decision, FieldGeometry, RefereeUpdate, Side, Team, TimeNs, WorldState};
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// The robots' and ball's dimensions and limits the behaviours plan with.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotGeometry {
     /// Robot radius, millimetres.
     pub radius_mm: f64,
@@ -71,7 +72,7 @@ impl RobotGeometry {
 
 /// Learnt priors: a factor on a behaviour's success estimate, per
 /// behaviour and situation. Missing entries are 1 (no change).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Policy {
     /// Keyed by `behaviour` or `behaviour/situation` (the more specific wins).
     pub factors: BTreeMap<String, f64>,
@@ -87,7 +88,7 @@ impl Policy {
 }
 
 /// How the AI plays.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AiConfig {
     /// Our team colour.
     pub our_team: Team,

@@ -115,7 +115,7 @@ impl Plan {
 }
 
 /// Planner settings shared by [`ErrtPlanner`], [`RrtPlanner`] and [`optimal_path`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ErrtConfig {
     /// Radius of the robot being planned for, millimetres.
     pub robot_radius_mm: f64,

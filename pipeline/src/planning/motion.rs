@@ -4,7 +4,7 @@ use super::{distance_mm, path_length_mm};
 use crate::Point2Mm;
 
 /// What a robot can do.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MotionLimits {
     /// Top speed, millimetres per second.
     pub max_speed_mm_per_s: f64,
