@@ -305,9 +305,30 @@ impl WorldModel {
             _ => {
                 let pos = [t.x.position() + t.x.velocity() * dt, t.y.position() + t.y.velocity() * dt];
                 let heading = t.heading.position() + t.heading.velocity() * dt;
-                self.robot_state(t, now_ns, pos, None, heading)
+                let mut vel = [t.x.velocity(), t.y.velocity()];
+                let pos = self.inside_walls(pos, &mut vel);
+                let motion = (vel != [t.x.velocity(), t.y.velocity()]).then_some((vel, t.heading.velocity()));
+                self.robot_state(t, now_ns, pos, motion, heading)
             }
         }
+    }
+
+    /// A robot's centre held a radius inside the boundary walls, its velocity into a wall it reached stopped:
+    /// a robot hidden behind a goal line is not predicted through the wall.
+    fn inside_walls(&self, pos: [f64; 2], vel: &mut [f64; 2]) -> [f64; 2] {
+        let f = &self.config.field;
+        let r = self.config.robot.radius_mm;
+        let limits = [f.half_length_mm() + f.boundary_mm - r, f.half_width_mm() + f.boundary_mm - r];
+        let mut out = pos;
+        for axis in 0..2 {
+            if out[axis].abs() > limits[axis] {
+                out[axis] = limits[axis].copysign(out[axis]);
+                if vel[axis] * out[axis] > 0.0 {
+                    vel[axis] = 0.0;
+                }
+            }
+        }
+        out
     }
 
     /// Our robot from its last detection to `now_ns`: each command in force, reached under the limits.
@@ -333,6 +354,9 @@ impl WorldModel {
                     px += vx * h;
                     py += vy * h;
                     heading += omega * h;
+                    let mut v = [vx, vy];
+                    [px, py] = self.inside_walls([px, py], &mut v);
+                    [vx, vy] = v;
                     at = TimeNs(at.0 + h_ns);
                     continue;
                 }
@@ -348,6 +372,9 @@ impl WorldModel {
             px += vx * h;
             py += vy * h;
             heading += omega * h;
+            let mut v = [vx, vy];
+            [px, py] = self.inside_walls([px, py], &mut v);
+            [vx, vy] = v;
             at = TimeNs(at.0 + h_ns);
         }
         ([px, py], [vx, vy], wrap_angle(heading), omega)

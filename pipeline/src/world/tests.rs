@@ -359,3 +359,36 @@ fn smoothed_log_is_closer_than_the_filter() {
         .sum();
     assert!(smoothed_sq < 0.8 * filtered_sq, "smoothed {smoothed_sq:.0} vs filtered {filtered_sq:.0}");
 }
+
+/// Regression (the eval's four "id swaps"): a robot driving at the end wall leaves both cameras' view
+/// behind the goal line; its track, extrapolated at its last velocity for half a second, went through
+/// the wall and half a metre past the robot. Opponents and our robots under command stop at the wall.
+#[test]
+fn robot_hidden_behind_the_goal_line_is_not_predicted_through_the_wall() {
+    let mut w = world();
+    let f = FieldGeometry::small_2005();
+    let wall_x_mm = f.half_length_mm() + f.boundary_mm - w.config().robot.radius_mm;
+    for k in 0..30u32 {
+        let x = wall_x_mm - 600.0 + 1900.0 * f64::from(k) * FRAME_NS as f64 * 1e-9;
+        let robots =
+            vec![robot(Team::Blue, 1, x, 1500.0, 0.0), robot(Team::Yellow, 1, -x, -1500.0, std::f64::consts::PI)];
+        w.on_detections(&frame(0, k, robots, vec![]));
+    }
+    let last = TimeNs(29 * FRAME_NS);
+    let forward = RobotCommand {
+        robot_id: 1,
+        forward_mm_per_s: 1900.0,
+        left_mm_per_s: 0.0,
+        omega_rad_per_s: 0.0,
+        kick_mm_per_s: 0.0,
+        dribble: false,
+        path: vec![],
+    };
+    w.on_commands(&RobotCommands { now_ns: last, commands: vec![forward] });
+    let s = w.predict(last + TimeNs::from_millis(500));
+    for r in &s.robots {
+        assert!(r.x_mm.abs() <= wall_x_mm + 1e-9, "{r:?} beyond the wall at {wall_x_mm}");
+        assert!(r.x_mm.abs() > wall_x_mm - 1.0, "{r:?} should have reached the wall");
+        assert!(r.vx_mm_per_s.abs() < 1e-9, "{r:?} still driving into the wall");
+    }
+}

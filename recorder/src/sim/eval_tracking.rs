@@ -82,7 +82,8 @@ pub struct TrackingFigures {
     pub seam_jump_mean_mm: f64,
     /// Camera changes measured.
     pub seam_events: u64,
-    /// Times a track followed another robot than its id (target 0).
+    /// Times a track's prediction to now came more than 150 mm from its own robot: it follows another
+    /// robot, or it was lost (target 0). Such ticks are kept out of the prediction RMSEs.
     pub id_swaps: u64,
     /// Everything the tracker refused or repaired, summed over seeds.
     pub counters: pipeline::tracking::TrackingCounters,
