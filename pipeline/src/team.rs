@@ -30,7 +30,9 @@ use std::collections::BTreeMap;
 
 /// Turn rate per radian of heading error. With vision and radio some 70 ms
 /// late, a loop gain above about 1/(2·70 ms) rings; 6 per second keeps a margin.
-const TURN_GAIN_PER_S: f64 = 12.0;
+const TURN_GAIN_PER_S: f64 = 8.0;
+/// A robot whose tracked velocity is this far from its last command is ramped from the tracked one.
+const RAMP_TRUST_MM_PER_S: f64 = 600.0;
 /// Speed per millimetre left to go near the end of a path, for the same reason.
 const POSITION_GAIN_PER_S: f64 = 6.0;
 
@@ -103,6 +105,8 @@ pub struct Pipeline {
     world: WorldModel,
     ai: Ai,
     planners: BTreeMap<u8, ErrtPlanner>,
+    /// The field-frame velocity each robot was last told, mm/s: the ramp starts there.
+    last_velocity: BTreeMap<u8, (f64, f64)>,
     packet_seq: u32,
 }
 
@@ -114,6 +118,7 @@ impl Pipeline {
             ai: Ai::new(config.ai.clone()),
             vision: None,
             planners: BTreeMap::new(),
+            last_velocity: BTreeMap::new(),
             packet_seq: 0,
             config,
         }
@@ -213,6 +218,7 @@ impl Pipeline {
             path: vec![here.point()],
         };
         if intent.halt {
+            self.last_velocity.insert(intent.robot_id, (0.0, 0.0));
             return stop;
         }
         let path = if intent.direct {
@@ -260,7 +266,15 @@ impl Pipeline {
             max_speed_mm_per_s: intent.max_speed_mm_per_s.min(self.config.motion.max_speed_mm_per_s),
             ..self.config.motion.clone()
         };
-        let (mut vx, mut vy) = velocity_towards(&path, (me.vx_mm_per_s, me.vy_mm_per_s), &limits, dt_s);
+        // Ramp from what the robot was last told, not from the tracked velocity: that lags a
+        // tick behind, and ramping from it would halve the acceleration. A robot far off its
+        // command (blocked, pushed) ramps from where it really is.
+        let measured = (me.vx_mm_per_s, me.vy_mm_per_s);
+        let current = match self.last_velocity.get(&intent.robot_id) {
+            Some(&(lx, ly)) if libm::hypot(lx - measured.0, ly - measured.1) < RAMP_TRUST_MM_PER_S => (lx, ly),
+            _ => measured,
+        };
+        let (mut vx, mut vy) = velocity_towards(&path, current, &limits, dt_s);
         // Near the end, no faster than the position gain allows: vision and the radio are late, and
         // closing the whole gap in one interval would overshoot and oscillate.
         let left_mm = crate::planning::path_length_mm(&path);
@@ -274,6 +288,7 @@ impl Pipeline {
         let mid_heading = me.heading_rad + omega * dt_s * 0.5;
         let body = Vec2::new(vx, vy).rotate(-mid_heading);
         let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+        self.last_velocity.insert(intent.robot_id, (finite(vx), finite(vy)));
         RobotCommand {
             robot_id: intent.robot_id,
             forward_mm_per_s: finite(body.x),

@@ -73,6 +73,8 @@ pub struct GameTracker {
     stage: GameState,
     /// Where the ball was when a restart was allowed; play runs once it leaves.
     restart_ball: Option<Vec2>,
+    /// Where the referee last placed the ball.
+    placed_ball: Option<Vec2>,
     /// Goals for and against.
     pub score_ours: u32,
     /// Goals against.
@@ -88,6 +90,7 @@ impl GameTracker {
             phase: Phase::Halt,
             stage: GameState::PreGame,
             restart_ball: None,
+            placed_ball: None,
             score_ours: 0,
             score_theirs: 0,
         }
@@ -130,8 +133,15 @@ impl GameTracker {
                 _ => Phase::Running,
             },
         };
-        // The ball's place at the restart is learnt at the next tick.
-        self.restart_ball = None;
+        if let Some(p) = update.designated_position {
+            self.placed_ball = Some(Vec2::from(p));
+        }
+        // The restart is measured from where the referee put the ball: the tracked ball may
+        // still be catching up with a placement. Without a placement, from the next tick's ball.
+        self.restart_ball = match update.command {
+            RefereeCommand::NormalStart | RefereeCommand::FreeKick(_) => self.placed_ball,
+            _ => None,
+        };
     }
 
     /// Takes the ball's position at a tick: a taken restart turns into play.

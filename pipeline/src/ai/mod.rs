@@ -291,12 +291,22 @@ pub struct Ai {
     config: AiConfig,
     game: GameTracker,
     memory: plays::Memory,
+    /// The ball when last tracked, with who had it, for when the tracker loses it.
+    last_ball: Option<(Vec2, Option<(Team, u8)>, TimeNs)>,
 }
+
+/// How long a lost ball is looked for where it was last seen (or on the robot that had it).
+const LOST_BALL_MEMORY: TimeNs = TimeNs::from_millis(3000);
 
 impl Ai {
     /// A fresh AI.
     pub fn new(config: AiConfig) -> Ai {
-        Ai { game: GameTracker::new(config.our_team, config.first_half_side), memory: plays::Memory::default(), config }
+        Ai {
+            game: GameTracker::new(config.our_team, config.first_half_side),
+            memory: plays::Memory::default(),
+            last_ball: None,
+            config,
+        }
     }
 
     /// The configuration.
@@ -316,8 +326,30 @@ impl Ai {
 
     /// Chooses what every robot of ours does, given the world predicted to now.
     pub fn tick(&mut self, world: &WorldState) -> AiOutput {
-        let ball = world.ball.as_ref().map(|b| Vec2::new(b.x_mm, b.y_mm));
+        let mut ball = world.ball.as_ref().map(|b| Vec2::new(b.x_mm, b.y_mm));
         self.game.on_ball(ball);
+        let holder = match world.possession {
+            crate::Possession::Robot { team, robot_id } => Some((team, robot_id)),
+            _ => None,
+        };
+        match ball {
+            Some(b) => self.last_ball = Some((b, holder, world.now_ns)),
+            None => {
+                // A ball hidden on a dribbler is still there: in front of the robot that had it.
+                if let Some((at, had, seen_ns)) = self.last_ball
+                    && world.now_ns - seen_ns < LOST_BALL_MEMORY
+                {
+                    let on_robot = had.and_then(|(team, id)| {
+                        world.robots.iter().find(|r| r.team == team && r.robot_id == id).map(|r| {
+                            Vec2::new(r.x_mm, r.y_mm)
+                                + Vec2::from_angle(r.heading_rad)
+                                    * (self.config.robot.front_mm + self.config.robot.ball_radius_mm)
+                        })
+                    });
+                    ball = Some(on_robot.unwrap_or(at));
+                }
+            }
+        }
         let body = |r: &crate::RobotState| Body {
             robot_id: r.robot_id,
             pos: Vec2::new(r.x_mm, r.y_mm),

@@ -273,7 +273,9 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
     let n = field.len();
     // Weigh every split of the field robots between attack and defence.
     let min_attack = 1;
-    let max_attack = if ctx.cfg.enabled("defence") { n } else { n.max(1) };
+    // With the ball in our half, two robots always stand in the wall (when there are enough).
+    let wall = if ctx.cfg.enabled("defence") && !in_their_half { 2.min(n.saturating_sub(1)) } else { 0 };
+    let max_attack = if ctx.cfg.enabled("defence") { n - wall } else { n.max(1) };
     let mut options: Vec<(usize, f64, f64, f64)> = Vec::new();
     for k in min_attack..=max_attack {
         let mut miss = 1.0 - direct_q;
@@ -515,14 +517,20 @@ fn handler_cost(ctx: &Ctx, mem: &Memory, id: u8) -> f64 {
         _ => skills::intercept(ctx, b.pos),
     };
     let mut t = travel_time_s(b.pos, meet, g.max_speed_mm_per_s, g.max_accel_mm_per_s2);
-    // Coming from the goal side of the ball costs a detour round it.
+    let contested = skills::opponent_on_ball(ctx).is_some();
     if let Some(ball) = ctx.ball {
         let dir = (ctx.their_goal - ball).unit();
-        if (b.pos - ball).dot(dir) > 0.0 {
+        // Coming from the goal side of a loose ball costs a detour round it.
+        if !contested && (b.pos - ball).dot(dir) > 0.0 {
             t += 0.4;
         }
         if ctx.cfg.field.in_defence_area(ctx.own_side, ball.point()) {
             t += 5.0;
+        }
+        // A blocker leaves the shot line only for a ball close to it: the wall in front of
+        // the defence area is what stops shots, and a dribbler runs into it.
+        if mem.roles.get(&id).is_some_and(|r| *r == "block") && b.pos.dist(ball) > 600.0 {
+            t += 2.0;
         }
     }
     if mem.handler == Some(id) {

@@ -100,7 +100,7 @@ pub fn has_ball(ctx: &Ctx, id: u8) -> bool {
     let (Some(r), Some(ball)) = (ctx.our(id), ctx.ball) else { return false };
     let local = (ball - r.pos).rotate(-r.heading_rad);
     let g = &ctx.cfg.robot;
-    local.x >= g.front_mm - 10.0 && local.x <= g.front_mm + g.ball_radius_mm + 30.0 && local.y.abs() <= 45.0
+    local.x >= g.front_mm - 10.0 && local.x <= g.front_mm + g.ball_radius_mm + 12.0 && local.y.abs() <= 40.0
 }
 
 /// Where the ball can be met: the first point of its rolling path that a
@@ -146,7 +146,10 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
             }
             Aim::Clear { .. } => (g.max_kick_mm_per_s * 0.7, 0.3, "clear"),
         };
-        let mut intent = Intent::go_to(ctx, id, r.pos, face, action);
+        // Keep the ball pressed to the front, where the kicker reaches it.
+        let contact = ball_now - Vec2::from_angle(r.heading_rad) * (g.front_mm + g.ball_radius_mm - 8.0);
+        let mut intent = Intent::go_to(ctx, id, contact, face, action);
+        intent.target = contact;
         intent.avoid_ball_mm = 0.0;
         intent.dribble = true;
         intent.direct = true;
@@ -162,10 +165,23 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
     if let Some(holder) = opponent_on_ball(ctx) {
         return tackle(ctx, id, holder);
     }
-    let ball = intercept(ctx, r.pos);
-    let mut dir = (aim.point() - ball).unit();
+    // Meet the ball a little ahead of where it is, but never further than half a second: a
+    // far intercept point puts the robot in front of a ball that is still rolling towards it.
+    let g_time = travel_time_s(r.pos, ball_now, g.max_speed_mm_per_s, g.max_accel_mm_per_s2).min(0.5);
+    let ball = ctx.cfg.field_clamp(ball_after(ball_now, ctx.ball_vel, ctx.cfg.ball_roll_decel_mm_per_s2, g_time), 0.0);
+    // Come in from the side away from where the ball goes next. The aim is taken once the
+    // ball is on the dribbler, so a changing aim does not send the robot round and round.
+    let goal_dir = (ctx.their_goal - ball).unit();
+    let mut dir = match aim {
+        Aim::Shot(_) => (aim.point() - ball).unit(),
+        Aim::Pass { .. } | Aim::Clear { .. } => {
+            let to_aim = (aim.point() - ball).unit();
+            // Between the aim and the goal, so the robot can turn to either without losing it.
+            (to_aim + goal_dir).unit()
+        }
+    };
     if dir == Vec2::ZERO {
-        dir = (ctx.their_goal - ball).unit();
+        dir = goal_dir;
     }
     let behind = ball - dir * (reach + 70.0);
     let to_ball = ball - r.pos;
@@ -173,13 +189,15 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
     let aligned = wrap_angle(dir.angle() - r.heading_rad).abs() < 0.3;
     let behind_ball = to_ball.dot(dir) > reach * 0.5;
     if behind_ball && aligned && lateral < 70.0 && to_ball.norm() < reach + 250.0 {
-        // On the line and facing the aim: drive through the ball with the dribbler on.
+        // On the line and facing the aim: drive through the ball with the dribbler on, faster
+        // than it rolls away.
+        let away_mm_per_s = ctx.ball_vel.dot(dir).max(0.0);
         let mut intent = Intent::go_to(ctx, id, ball_now + dir * 60.0, dir.angle(), "push");
-        intent.target = ball_now + dir * 60.0;
+        intent.target = ball_now + dir * (60.0 + away_mm_per_s * 0.2);
         intent.avoid_ball_mm = 0.0;
         intent.dribble = true;
         intent.direct = true;
-        intent.max_speed_mm_per_s = 1200.0;
+        intent.max_speed_mm_per_s = 1200.0 + away_mm_per_s;
         return intent;
     }
     // Circle round the ball to the spot behind it; the planner keeps clear of the ball on the way.
@@ -210,7 +228,6 @@ fn tackle(ctx: &Ctx, id: u8, holder: Vec2) -> Intent {
     let Some(r) = ctx.our(id) else { return Intent::halt(id, Vec2::ZERO, 0.0) };
     let ball = ctx.ball.unwrap_or(holder);
     let g = &ctx.cfg.robot;
-    // Where the holder is heading with it, a little ahead.
     let guard = (ctx.own_goal - ball).unit();
     let goal_side = (r.pos - ball).dot(guard) > 0.0;
     let face = (ball - r.pos).angle();
@@ -222,7 +239,10 @@ fn tackle(ctx: &Ctx, id: u8, holder: Vec2) -> Intent {
         intent.direct = true;
         return intent;
     }
-    let spot = ball + guard * (g.radius_mm + g.front_mm + 200.0);
+    // Meet it ahead, on its way to our goal: it moves while we get there.
+    let holder_vel = ctx.theirs.iter().find(|b| b.pos == holder).map(|b| b.vel).unwrap_or(Vec2::ZERO);
+    let lead_s = (r.pos.dist(ball) / g.max_speed_mm_per_s).min(0.6);
+    let spot = ball + holder_vel * lead_s + guard * (g.radius_mm + g.front_mm + 150.0);
     let mut intent = Intent::go_to(ctx, id, spot, face, "tackle");
     intent.avoid_ball_mm = 0.0;
     intent

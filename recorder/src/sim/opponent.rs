@@ -126,9 +126,37 @@ pub fn plan(
             }
             PlayState::Halt => DriveCommand::default(),
         };
+        let cmd = if r.robot_id == goalie_id { cmd } else { keep_out_of_defence_areas(r, cmd, physics) };
         out.push((r.robot_id, cmd));
     }
     out
+}
+
+/// Field players may not enter either defence area (the rules): the part of
+/// a command that would carry the robot into one within 0.2 s is taken out.
+fn keep_out_of_defence_areas(r: &RobotBody, mut cmd: DriveCommand, physics: &Physics) -> DriveCommand {
+    let f = &physics.field;
+    let v_world = V2::new(cmd.forward_mm_per_s, cmd.left_mm_per_s).rotate(r.heading_rad);
+    let ahead = r.pos + v_world * 0.2;
+    let margin = physics.robot_spec.radius_mm + 20.0;
+    let half_w = f.defence_width_mm / 2.0 + margin;
+    let inner_x = f.half_length_mm() - f.defence_depth_mm - margin;
+    if ahead.x.abs() <= inner_x || ahead.y.abs() >= half_w {
+        return cmd;
+    }
+    // The outward normal of the area edge the robot is nearest to.
+    let normal = if ahead.x.abs() - inner_x < half_w - ahead.y.abs() {
+        V2::new(-ahead.x.signum(), 0.0)
+    } else {
+        V2::new(0.0, ahead.y.signum())
+    };
+    let inwards = -v_world.dot(normal);
+    if inwards > 0.0 {
+        let v = (v_world + normal * inwards).rotate(-r.heading_rad);
+        cmd.forward_mm_per_s = v.x;
+        cmd.left_mm_per_s = v.y;
+    }
+    cmd
 }
 
 /// Drives towards `target` (field frame) facing `face_rad`, slowing to stop there.

@@ -13,6 +13,8 @@ const STOP_S: f64 = 2.0;
 const RESTART_TIMEOUT_S: f64 = 10.0;
 /// Seconds without the ball moving before play is restarted.
 const STUCK_S: f64 = 15.0;
+/// The robot id each team keeps in goal (the only one allowed to play the ball in its defence area).
+pub const GOALIE_ID: u8 = 0;
 /// Half time, seconds.
 const HALF_TIME_S: f64 = 5.0;
 /// Time to get into kick-off positions (a 9 m field at 3 m/s, with margin).
@@ -235,6 +237,25 @@ impl AutoReferee {
                     self.schedule(now, STOP_S, RefereeCommand::PrepareKickoff(other(scorer)));
                     self.schedule(now, STOP_S + KICKOFF_PREP_S, RefereeCommand::NormalStart);
                     return;
+                }
+                // The ball in a defence area may be played by that side's goalie (robot 0) only:
+                // an attacker, or another defender, touching it there gives the other side a free kick.
+                if let Some((team, robot_id)) = physics.ball.held_by.or_else(|| {
+                    events.iter().find_map(|e| match e {
+                        PhysicsEvent::Touch { team, robot_id } => Some((*team, *robot_id)),
+                        _ => None,
+                    })
+                }) {
+                    let own = defended_side(team, self.stage);
+                    let in_own = physics.field.in_defence_area(own, ball.point());
+                    let in_theirs = physics.field.in_defence_area(own.opposite(), ball.point());
+                    if in_theirs || (in_own && robot_id != GOALIE_ID) {
+                        let spot = restart_spot(physics, ball);
+                        physics.place_ball(spot);
+                        self.issue(now, RefereeCommand::Stop, Some(spot), out);
+                        self.schedule(now, STOP_S, RefereeCommand::FreeKick(other(team)));
+                        return;
+                    }
                 }
                 // Over the goal line between the posts is a goal about to be counted, not out.
                 let entering_goal =
