@@ -291,8 +291,16 @@ pub struct Ai {
     config: AiConfig,
     game: GameTracker,
     memory: plays::Memory,
-    /// The ball when last tracked, with who had it, for when the tracker loses it.
-    last_ball: Option<(Vec2, Option<(Team, u8)>, TimeNs)>,
+    /// The ball when last tracked, for when the tracker loses it.
+    last_ball: Option<LastBall>,
+}
+
+/// Where the ball was last tracked, who had it, and when.
+#[derive(Debug, Clone, Copy)]
+struct LastBall {
+    at: Vec2,
+    holder: Option<(Team, u8)>,
+    seen_ns: TimeNs,
 }
 
 /// How long a lost ball is looked for where it was last seen (or on the robot that had it).
@@ -333,13 +341,13 @@ impl Ai {
             _ => None,
         };
         match ball {
-            Some(b) => self.last_ball = Some((b, holder, world.now_ns)),
+            Some(at) => self.last_ball = Some(LastBall { at, holder, seen_ns: world.now_ns }),
             None => {
                 // A ball hidden on a dribbler is still there: in front of the robot that had it.
-                if let Some((at, had, seen_ns)) = self.last_ball
+                if let Some(LastBall { at, holder, seen_ns }) = self.last_ball
                     && world.now_ns - seen_ns < LOST_BALL_MEMORY
                 {
-                    let on_robot = had.and_then(|(team, id)| {
+                    let on_robot = holder.and_then(|(team, id)| {
                         world.robots.iter().find(|r| r.team == team && r.robot_id == id).map(|r| {
                             Vec2::new(r.x_mm, r.y_mm)
                                 + Vec2::from_angle(r.heading_rad)
