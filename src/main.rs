@@ -30,6 +30,31 @@ enum Command {
     /// Accuracy figures against the simulator's ground truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Re-run the pipeline over stored matches and compare every output with the recorded one;
+    /// exit 0 only if all are identical.
+    Check {
+        /// The logs (logs that our pipeline did not play are skipped, saying so).
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// Compare a field within an absolute tolerance instead of exactly: FAMILY.FIELD=VALUE without
+        /// array indices, e.g. world.robots.x_mm=0.01 (a name covers what is below it). Repeatable.
+        #[arg(long = "tolerance", value_name = "FIELD=VALUE")]
+        tolerances: Vec<String>,
+        /// Change the pipeline configuration read from each log before the re-run, e.g.
+        /// ai.hysteresis=0.1 (the value is JSON): what a change would do to stored matches. Repeatable.
+        #[arg(long = "set", value_name = "FIELD=VALUE")]
+        set: Vec<String>,
+        /// Write the inputs, the truth and the new outputs to this log (one LOG only).
+        #[arg(long, value_name = "NEW.mcap")]
+        write: Option<PathBuf>,
+        /// Play each log's match again from its metadata with this build, put the new log in its
+        /// place, and say what changed (for the commit message).
+        #[arg(long, conflicts_with_all = ["write", "set", "tolerances"])]
+        bless: bool,
+        /// Print the reports as JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq)]
@@ -421,6 +446,102 @@ fn meta(seed: u64) -> recorder::LogMeta {
     meta
 }
 
+/// `wingers check`: 0 when every checked log is identical, 1 when one differs, 2 when one could not be checked.
+fn check(
+    logs: &[PathBuf],
+    tolerances: &[String],
+    set: &[String],
+    write: Option<PathBuf>,
+    bless: bool,
+    json: bool,
+) -> Result<ExitCode> {
+    use rayon::prelude::*;
+    // Unusable options exit 2, as clap's own argument errors do; 1 is kept for "differs".
+    let usage = |e: String| {
+        eprintln!("error: {e}");
+        Ok(ExitCode::from(2))
+    };
+    if write.is_some() && logs.len() != 1 {
+        return usage(format!("--write takes one LOG, not {}: check the others without it", logs.len()));
+    }
+    let tolerances = match analyzer::Tolerances::parse(tolerances) {
+        Ok(t) => t,
+        Err(e) => return usage(e.to_string()),
+    };
+    let config_edits = match set.iter().map(|t| analyzer::parse_config_edit(t)).collect::<Result<_, _>>() {
+        Ok(edits) => edits,
+        Err(e) => return usage(e.to_string()),
+    };
+    let options = analyzer::CheckOptions { tolerances, config_edits, write };
+    // The bar counts match milliseconds over all logs; a log that cannot be read counts nothing here
+    // and reports its error below.
+    let total_ms: i64 =
+        logs.iter().filter_map(|p| analyzer::log_span_ns(p).ok()).map(|(s, e)| (e - s) / 1_000_000).sum();
+    let bar = progress(total_ms.max(0) as u64, if bless { "re-recording" } else { "checking" });
+    let step = |ns: i64| bar.inc((ns / 1_000_000).max(0) as u64);
+    let name = |p: &PathBuf| p.display().to_string();
+    let mut failed = false;
+    let mut differs = false;
+    let mut checked = 0;
+    let mut out = Vec::new();
+    if bless {
+        let (version, commit) = (env!("CARGO_PKG_VERSION"), env!("WINGERS_GIT_COMMIT"));
+        let results: Vec<_> = logs.par_iter().map(|p| analyzer::bless_log(p, version, commit, &step)).collect();
+        bar.finish_and_clear();
+        for (path, result) in logs.iter().zip(results) {
+            match result {
+                Ok(report) => {
+                    out.push(serde_json::to_value(&report)?);
+                    if !json {
+                        print!("{report}");
+                    }
+                }
+                Err(e) => {
+                    failed = true;
+                    out.push(serde_json::json!({ "log": name(path), "error": e.to_string() }));
+                    eprintln!("error: {e}");
+                }
+            }
+        }
+    } else {
+        let results: Vec<_> = logs.par_iter().map(|p| analyzer::check_log(p, &options, &step)).collect();
+        bar.finish_and_clear();
+        for (path, result) in logs.iter().zip(results) {
+            match result {
+                Ok(report) => {
+                    if report.skipped.is_none() {
+                        checked += 1;
+                        differs |= !report.identical();
+                    }
+                    out.push(serde_json::to_value(&report)?);
+                    if !json {
+                        print!("{report}");
+                    }
+                }
+                Err(e) => {
+                    failed = true;
+                    out.push(serde_json::json!({ "log": name(path), "error": e.to_string() }));
+                    eprintln!("error: {e}");
+                }
+            }
+        }
+        if checked == 0 && !failed {
+            eprintln!("error: none of the {} logs was played by our pipeline, so nothing was checked", logs.len());
+            failed = true;
+        }
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(if failed {
+        ExitCode::from(2)
+    } else if differs {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => code,
@@ -659,6 +780,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
             meta.extra.insert("blue".into(), blue.to_string());
             meta.extra.insert("yellow".into(), yellow.to_string());
             meta.extra.insert("vision".into(), format!("{vision:?}").to_lowercase());
+            // What `wingers check --bless` needs to play the same match again.
+            meta.extra.insert("scenario".into(), scenario.name().into());
+            meta.extra.insert("stability".into(), (!no_stability).to_string());
+            meta.extra.insert("truth_per_frame".into(), truth_per_frame.to_string());
+            meta.extra.insert("frame_drop".into(), frame_drop.to_string());
+            if let Some(d) = duration {
+                meta.extra.insert("duration_ns".into(), d.0.to_string());
+            }
+            if vision == VisionMode::Rendered && our_team.is_some() {
+                // The calibration the pipeline's vision starts from, so check rebuilds it from the log alone.
+                let calibration = recorder::play::match_calibration(&preset, seed);
+                meta.calibration_toml =
+                    toml::to_string(&calibration).context("cannot write the calibration as TOML")?;
+            }
             if let Some(team) = our_team {
                 // Everything a re-run of the pipeline needs beyond the recorded inputs.
                 meta.extra.insert("our_team".into(), format!("{team:?}").to_lowercase());
@@ -713,6 +848,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     report.messages()
                 );
             }
+        }
+        Command::Check { logs, tolerances, set, write, bless, json } => {
+            return check(&logs, &tolerances, &set, write, bless, json);
         }
         Command::Sim(SimCommand::Render { preset, scenario, time, camera, seed, out }) => {
             use recorder::sim::{Preset, Renderer, SimConfig, Simulation};

@@ -266,3 +266,57 @@ fn bench_planner_reports_both_planners_as_json() {
     }
     assert!(fails(&["bench", "planner", "--scenarios", "0"]).contains("--scenarios"));
 }
+
+#[test]
+fn a_fresh_match_checks_identical_and_blessing_it_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("m.mcap");
+    let log_arg = log.to_str().unwrap();
+    ok(&["sim", "match", "--preset", "div-b", "--seed", "4", "--duration", "3s", "--out", log_arg]);
+    let text = ok(&["check", log_arg]);
+    assert!(text.contains("identical") && text.contains("0 differ, 0 missing, 0 extra"), "{text}");
+    assert!(text.contains("match s per wall s"), "{text}");
+    let json: serde_json::Value = serde_json::from_str(&ok(&["check", log_arg, "--json"])).unwrap();
+    assert_eq!(json[0]["differing"], 0);
+    assert!(json[0]["compared"].as_u64().unwrap() >= 4 * 90, "{json}");
+    let blessed = ok(&["check", "--bless", log_arg]);
+    assert!(blessed.contains("no message changed"), "{blessed}");
+    assert!(ok(&["check", log_arg]).contains("identical"));
+}
+
+#[test]
+fn a_fresh_rendered_match_checks_identical_and_writes_its_new_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/small-2005-centre-160x120.toml");
+    let (log, new) = (dir.path().join("r.mcap"), dir.path().join("new.mcap"));
+    let (log_arg, new_arg) = (log.to_str().unwrap(), new.to_str().unwrap());
+    let preset_arg = preset.to_str().unwrap();
+    ok(&["sim", "match", "--preset", preset_arg, "--vision", "rendered", "--duration", "0.3s", "--out", log_arg]);
+    let text = ok(&["check", log_arg, "--write", new_arg]);
+    assert!(text.contains("identical") && text.contains("new outputs written"), "{text}");
+    let info = ok(&["log", "info", new_arg]);
+    for topic in ["/camera/0/image", "/camera/1/detections", "/world", "/ai/commands", "/radio/tx", "/tick"] {
+        assert!(info.contains(topic), "{topic} missing from:\n{info}");
+    }
+    assert!(ok(&["check", new_arg]).contains("identical"));
+}
+
+#[test]
+fn check_exits_1_on_a_difference_and_2_when_it_cannot_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("m.mcap");
+    let log_arg = log.to_str().unwrap();
+    ok(&["sim", "match", "--preset", "small-2005", "--duration", "2s", "--out", log_arg]);
+    let out = wingers(&["check", log_arg, "--set", "world.tracking.robot_position_sigma_mm=20"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let report = text(&out.stdout);
+    assert!(report.contains("DIFFERS") && report.contains("first divergence: /world robots["), "{report}");
+    let code = |args: &[&str]| wingers(args).status.code();
+    assert_eq!(code(&["check", log_arg, "--tolerance", "world.robots.x_mm"]), Some(2));
+    assert_eq!(code(&["check", log_arg, "--set", "ai.no_such_weight=1"]), Some(2));
+    let sample = sample(dir.path(), "s.mcap", "0.2s");
+    let err = fails(&["check", sample.to_str().unwrap()]);
+    assert!(err.contains("nothing was checked"), "{err}");
+    assert!(ok(&["check", sample.to_str().unwrap(), log_arg]).contains("skipped, not a match of our pipeline"));
+    assert!(fails(&["check", "missing.mcap"]).contains("missing.mcap"));
+}

@@ -19,4 +19,53 @@ pub enum AnalyzerError {
     /// Writing the output failed.
     #[error("cannot write the export: {0}")]
     Output(#[source] std::io::Error),
+    /// A log made by another log format than this build reads.
+    #[error(
+        "{path}: made by log format {found}, this build reads {supported}; {}",
+        if found < supported {
+            "re-record it with `wingers check --bless` (or check it with the older wingers that made it)"
+        } else {
+            "check it with the newer wingers that made it"
+        }
+    )]
+    FormatVersion {
+        /// The log.
+        path: String,
+        /// The format version in its metadata.
+        found: u32,
+        /// The version this build reads.
+        supported: u32,
+    },
+    /// The metadata lacks or garbles what a re-run needs.
+    #[error("{path}: {reason}")]
+    Metadata {
+        /// The log.
+        path: String,
+        /// What is missing or wrong, and what to do.
+        reason: String,
+    },
+    /// A `--tolerance` that cannot be used.
+    #[error("tolerance {text:?}: {reason}")]
+    BadTolerance {
+        /// The text given.
+        text: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A configuration change that cannot be made.
+    #[error("configuration change {text:?}: {reason}")]
+    BadConfigEdit {
+        /// The text given.
+        text: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A log could not be put in place.
+    #[error("{path}: {reason}")]
+    Write {
+        /// The log.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
 }

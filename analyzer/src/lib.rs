@@ -4,7 +4,9 @@
 //! compression, latency, damage) and [`export`] turns one topic into JSON
 //! lines or CSV that a spreadsheet or pandas reads. Both stream through the
 //! `recorder` reader, so a log of any length is read in bounded memory, and
-//! both report damage instead of stopping at it.
+//! both report damage instead of stopping at it. [`check_log`] re-runs the
+//! pipeline over a match's recorded inputs and compares every output with the
+//! recorded one; [`bless_log`] plays a golden match again after an intended change.
 //!
 //! ```
 //! use pipeline::{Message, Tick, TimeNs};
@@ -30,10 +32,16 @@
 //! ```
 #![deny(missing_docs)]
 
+mod bless;
+mod check;
+mod diff;
 mod error;
 mod export;
 mod info;
 
+pub use bless::{BlessReport, bless_log, diff_logs};
+pub use check::{CheckOptions, CheckReport, check_log, check_logs, log_span_ns, parse_config_edit};
+pub use diff::{Divergence, FieldDiff, Tolerances, TopicCheck, family_key, first_difference};
 pub use error::AnalyzerError;
 pub use export::{ExportFormat, ExportOptions, ExportReport, export};
 pub use info::{LatencySummary, LogInfo, TopicInfo, log_info};

@@ -11,7 +11,7 @@
 
 use crate::sim::{OpponentStyle, Preset, SimConfig, Simulation, TeamControl, auto_calibration};
 use crate::{LogEntry, RecorderError};
-use pipeline::vision::{BlobMode, Vision};
+use pipeline::vision::{BlobMode, ColourCalibration, Vision};
 use pipeline::{Message, Pipeline, PipelineConfig, Team, Tick, TimeNs};
 
 /// Who plays whom, and how the cameras deliver.
@@ -64,6 +64,21 @@ pub fn pipeline_config(preset: &Preset, our_team: Team, seed: u64) -> PipelineCo
     config.world.robot.max_omega_rad_per_s = r.max_omega_rad_per_s;
     config.world.robot.max_alpha_rad_per_s2 = r.max_alpha_rad_per_s2;
     config
+}
+
+/// The colour calibration a rendered match's vision starts from: voted from the simulator's truth.
+pub fn match_calibration(preset: &Preset, seed: u64) -> ColourCalibration {
+    auto_calibration(preset, &crate::sim::LightScenario::ALL, 3, seed)
+}
+
+/// The vision of a rendered match: `calibration` on the preset's cameras, adaptive blobs.
+/// `wingers check` rebuilds it from a log's metadata with this same function.
+pub fn match_vision(preset: &Preset, calibration: &ColourCalibration) -> Result<Vision, RecorderError> {
+    let cameras = preset.cameras.iter().map(crate::sim::CameraMount::model).collect();
+    let mut vision = Vision::new(calibration, cameras, preset.pattern.clone())
+        .map_err(|reason| RecorderError::Config { path: "colour calibration".into(), reason })?;
+    vision.mode = BlobMode::Adaptive;
+    Ok(vision)
 }
 
 /// How a match ended.
@@ -131,10 +146,7 @@ impl Match {
         let pipeline = match setup.our_team {
             None => None,
             Some(_) if rendered => {
-                let calibration = auto_calibration(&preset, &crate::sim::LightScenario::ALL, 3, seed);
-                let mut vision = Vision::new(&calibration, sim.cameras().to_vec(), preset.pattern.clone())
-                    .map_err(|reason| RecorderError::Config { path: "automatic calibration".into(), reason })?;
-                vision.mode = BlobMode::Adaptive;
+                let vision = match_vision(&preset, &match_calibration(&preset, seed))?;
                 Some(Pipeline::with_vision(setup.pipeline.clone(), vision))
             }
             Some(_) => Some(Pipeline::new(setup.pipeline.clone())),

@@ -1,0 +1,421 @@
+//! `wingers check`: the deterministic re-run (design §4).
+//!
+//! A fresh [`Pipeline`] is built from a log's metadata (its configuration
+//! and, for rendered frames, the colour calibration and cameras), fed the
+//! recorded inputs in log order (camera frames or detections, referee
+//! updates, ticks) and every output it makes is paired with the recorded
+//! message of the same topic, in order, and compared decoded, field by
+//! field. Simulator truth and timing are neither inputs nor compared.
+//!
+//! The order the pipeline saw is the order the log holds: the reader hands
+//! out messages by receive time and, at equal receive times, in file order,
+//! which is the order the match recorded them in (the inputs that arrived
+//! during the millisecond ending at a tick, then the tick and its outputs).
+
+use crate::diff::{Pairing, Side, Tolerances, TopicCheck};
+use crate::{AnalyzerError, Divergence};
+use pipeline::{Message, Pipeline, PipelineConfig, TimeNs};
+use recorder::{LOG_FORMAT_VERSION, LogEntry, LogMeta, LogReader, LogWriter, ReadOptions, RecorderError};
+use serde_json::Value;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// How to check.
+#[derive(Debug, Clone, Default)]
+pub struct CheckOptions {
+    /// Tolerances for named fields; everything else must be identical.
+    pub tolerances: Tolerances,
+    /// Pipeline configuration fields changed after the configuration is read
+    /// from the log, as (dotted path, JSON value): what a change would do to
+    /// a stored match, before making it in the code.
+    pub config_edits: Vec<(String, Value)>,
+    /// Write the inputs, the truth and the new outputs to this log.
+    pub write: Option<PathBuf>,
+}
+
+/// Parses a configuration edit `FIELD=VALUE`, e.g. `ai.hysteresis=0.1`; the value is JSON (or else a string).
+pub fn parse_config_edit(text: &str) -> Result<(String, Value), AnalyzerError> {
+    let Some((field, value)) = text.split_once('=') else {
+        return Err(AnalyzerError::BadConfigEdit {
+            text: text.to_owned(),
+            reason: "write it as FIELD=VALUE, e.g. ai.hysteresis=0.1".into(),
+        });
+    };
+    let value = serde_json::from_str(value.trim()).unwrap_or_else(|_| Value::String(value.trim().to_owned()));
+    Ok((field.trim().to_owned(), value))
+}
+
+/// One log checked.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct CheckReport {
+    /// The log.
+    pub log: String,
+    /// Why the log was not checked (it holds no outputs of our pipeline), if it was not.
+    pub skipped: Option<String>,
+    /// Every output topic, in name order.
+    pub topics: Vec<TopicCheck>,
+    /// Output messages compared, all topics.
+    pub compared: u64,
+    /// Compared messages that differ.
+    pub differing: u64,
+    /// Recorded outputs the re-run did not make.
+    pub missing: u64,
+    /// Outputs the re-run made that the log does not hold.
+    pub extra: u64,
+    /// Inputs fed.
+    pub inputs: u64,
+    /// New outputs a log cannot hold (not finite), left out as the recorder leaves them out.
+    pub unrecordable: u64,
+    /// Frames the new pipeline's vision could not use.
+    pub vision_errors: u64,
+    /// Match time covered, seconds.
+    pub match_s: f64,
+    /// Wall time the check took, seconds.
+    pub wall_s: f64,
+    /// The log the new outputs were written to.
+    pub written: Option<String>,
+}
+
+impl CheckReport {
+    /// Whether the log was checked and every output agreed.
+    pub fn identical(&self) -> bool {
+        self.skipped.is_none() && self.differing == 0 && self.missing == 0 && self.extra == 0
+    }
+
+    /// The earliest divergence over all topics, with its topic.
+    pub fn first_divergence(&self) -> Option<(&str, &Divergence)> {
+        self.topics
+            .iter()
+            .filter_map(|t| t.first.as_ref().map(|d| (t.topic.as_str(), d)))
+            .min_by_key(|(topic, d)| (d.receive_ns, made_rank(topic), *topic))
+    }
+
+    /// Match seconds checked per wall second.
+    pub fn speed(&self) -> f64 {
+        if self.wall_s > 0.0 { self.match_s / self.wall_s } else { 0.0 }
+    }
+}
+
+/// Where a topic's messages are made in a tick's work (vision, world, AI, planning, radio), so that of two
+/// divergences at one time the cause comes first.
+fn made_rank(topic: &str) -> u8 {
+    match topic {
+        t if t.starts_with("/camera/") => 0,
+        "/world" => 1,
+        "/ai/decision" => 2,
+        "/ai/commands" => 3,
+        "/radio/tx" => 4,
+        _ => 5,
+    }
+}
+
+fn short(value: &Option<Value>) -> String {
+    let Some(v) = value else { return "(absent)".into() };
+    let text = v.to_string();
+    match text.char_indices().nth(100) {
+        Some((cut, _)) => format!("{}…", &text[..cut]),
+        None => text,
+    }
+}
+
+/// `commands[2].forward_mm_per_s at 4.033 s (tick 121): 1200.5 -> 1190.25`
+pub(crate) fn describe(d: &Divergence) -> String {
+    let when = format!("{:.3} s ({})", TimeNs(d.receive_ns).as_secs_f64(), d.at);
+    match d.kind {
+        "missing" => format!("at {when}: recorded, not made by the re-run: {}", short(&d.field.old)),
+        "extra" => format!("at {when}: made by the re-run, not in the log: {}", short(&d.field.new)),
+        _ => {
+            let field = if d.field.path.is_empty() { "(whole message)" } else { &d.field.path };
+            format!("{field} at {when}: {} -> {}", short(&d.field.old), short(&d.field.new))
+        }
+    }
+}
+
+impl fmt::Display for CheckReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(reason) = &self.skipped {
+            return writeln!(f, "{}: skipped, {reason}", self.log);
+        }
+        let verdict = if self.identical() { "identical" } else { "DIFFERS" };
+        writeln!(
+            f,
+            "{}: {verdict}: {} outputs compared, {} differ, {} missing, {} extra; {:.1} s of match in {:.3} s ({:.0} match s per wall s)",
+            self.log,
+            self.compared,
+            self.differing,
+            self.missing,
+            self.extra,
+            self.match_s,
+            self.wall_s,
+            self.speed()
+        )?;
+        if !self.identical() {
+            if let Some((topic, d)) = self.first_divergence() {
+                writeln!(f, "  first divergence: {topic} {}", describe(d))?;
+            }
+            writeln!(f, "  {:<22} {:>9} {:>8} {:>8} {:>6}  first", "topic", "compared", "differ", "missing", "extra")?;
+            for t in &self.topics {
+                let first = t.first.as_ref().map(describe).unwrap_or_default();
+                writeln!(
+                    f,
+                    "  {:<22} {:>9} {:>8} {:>8} {:>6}  {first}",
+                    t.topic, t.compared, t.differing, t.missing, t.extra
+                )?;
+            }
+        }
+        if self.unrecordable > 0 {
+            writeln!(
+                f,
+                "  {} new outputs were not finite and left out, as the recorder leaves them out",
+                self.unrecordable
+            )?;
+        }
+        if let Some(w) = &self.written {
+            writeln!(f, "  new outputs written to {w}")?;
+        }
+        Ok(())
+    }
+}
+
+/// What a log's metadata says about re-running its pipeline.
+pub(crate) struct Recorded {
+    pub(crate) meta: LogMeta,
+    pub(crate) rendered: bool,
+}
+
+/// Reads the metadata a check needs; `Ok(None)` (with the reason) for a log our pipeline did not play.
+pub(crate) fn recorded(path: &str, meta: Option<&LogMeta>) -> Result<Result<Recorded, String>, AnalyzerError> {
+    let Some(meta) = meta else { return Ok(Err("it has no wingers metadata record".into())) };
+    if meta.format_version != LOG_FORMAT_VERSION {
+        return Err(AnalyzerError::FormatVersion {
+            path: path.to_owned(),
+            found: meta.format_version,
+            supported: LOG_FORMAT_VERSION,
+        });
+    }
+    if !meta.extra.contains_key("pipeline_config") {
+        let made_by = meta.extra.get("command").map(|c| format!(" (made by `{c}`)")).unwrap_or_default();
+        return Ok(Err(format!("not a match of our pipeline: its metadata has no pipeline_config{made_by}")));
+    }
+    let rendered = match meta.extra.get("vision").map(String::as_str) {
+        Some("rendered") => true,
+        Some("detections") => false,
+        other => {
+            return Err(AnalyzerError::Metadata {
+                path: path.to_owned(),
+                reason: format!(
+                    "extra.vision is {}, not `detections` or `rendered`; re-record it with `wingers check --bless`",
+                    other.map(|v| format!("{v:?}")).unwrap_or("missing".into())
+                ),
+            });
+        }
+    };
+    Ok(Ok(Recorded { meta: meta.clone(), rendered }))
+}
+
+/// The pipeline a log was played with, rebuilt from its metadata, with `edits` applied to its configuration.
+fn rebuild(path: &str, r: &Recorded, edits: &[(String, Value)]) -> Result<Pipeline, AnalyzerError> {
+    let bad = |reason: String| AnalyzerError::Metadata { path: path.to_owned(), reason };
+    let text = &r.meta.extra["pipeline_config"];
+    let mut value: Value =
+        serde_json::from_str(text).map_err(|e| bad(format!("extra.pipeline_config is not JSON: {e}")))?;
+    for (field, new) in edits {
+        set_field(&mut value, field, new.clone())
+            .map_err(|reason| AnalyzerError::BadConfigEdit { text: format!("{field}={new}"), reason })?;
+    }
+    let config: PipelineConfig = serde_json::from_value(value).map_err(|e| {
+        if edits.is_empty() {
+            bad(format!(
+                "extra.pipeline_config does not fit this build's configuration ({e}); re-record it with `wingers check --bless`"
+            ))
+        } else {
+            AnalyzerError::BadConfigEdit { text: format!("{edits:?}"), reason: e.to_string() }
+        }
+    })?;
+    if !r.rendered {
+        return Ok(Pipeline::new(config));
+    }
+    if r.meta.calibration_toml.trim().is_empty() {
+        return Err(bad(
+            "a rendered match without a colour calibration in its metadata; re-record it with `wingers check --bless`"
+                .into(),
+        ));
+    }
+    let preset = recorder::sim::Preset::from_toml(&r.meta.config_toml, &format!("{path}: metadata config"))?;
+    let calibration = recorder::calibration::parse(&r.meta.calibration_toml, &format!("{path}: metadata calibration"))?;
+    let vision = recorder::play::match_vision(&preset, &calibration)?;
+    Ok(Pipeline::with_vision(config, vision))
+}
+
+/// Sets a dotted field in a JSON object tree; the field must exist.
+fn set_field(root: &mut Value, field: &str, new: Value) -> Result<(), String> {
+    let mut at = root;
+    let mut walked = String::new();
+    for key in field.split('.') {
+        let Value::Object(map) = at else { return Err(format!("`{walked}` is not a table of fields")) };
+        if !map.contains_key(key) {
+            let known: Vec<&str> = map.keys().map(String::as_str).collect();
+            let place = if walked.is_empty() { "the configuration".to_owned() } else { format!("`{walked}`") };
+            return Err(format!("{place} has no field `{key}`; it has: {}", known.join(", ")));
+        }
+        if !walked.is_empty() {
+            walked.push('.');
+        }
+        walked.push_str(key);
+        at = map.get_mut(key).expect("checked above");
+    }
+    *at = new;
+    Ok(())
+}
+
+/// Where a log's messages begin and end, from its index (for progress), nanoseconds.
+pub fn log_span_ns(path: &Path) -> Result<(i64, i64), AnalyzerError> {
+    let reader = LogReader::open(path, ReadOptions::default())?;
+    let blocks = reader.index().blocks.iter().filter(|b| b.end_ns > 0);
+    let (start, end) = blocks.fold((u64::MAX, 0), |(s, e), b| (s.min(b.start_ns), e.max(b.end_ns)));
+    Ok(if start > end { (0, 0) } else { (TimeNs::from_mcap_ns(start).0, TimeNs::from_mcap_ns(end).0) })
+}
+
+/// Re-runs the pipeline over one log and compares its outputs with the recorded ones.
+/// `progress` is told each further stretch of match time covered, nanoseconds, about once a match second.
+pub fn check_log(
+    path: &Path,
+    options: &CheckOptions,
+    progress: &(dyn Fn(i64) + Sync),
+) -> Result<CheckReport, AnalyzerError> {
+    let wall = std::time::Instant::now();
+    let name = path.display().to_string();
+    let mut reader = match LogReader::open(path, ReadOptions::default()) {
+        Err(RecorderError::FormatVersion { found, supported, .. }) => {
+            return Err(AnalyzerError::FormatVersion { path: name, found, supported });
+        }
+        other => other?,
+    };
+    let mut report = CheckReport { log: name.clone(), ..CheckReport::default() };
+    let r = match recorded(&name, reader.meta())? {
+        Ok(r) => r,
+        Err(reason) => {
+            report.skipped = Some(reason);
+            return Ok(report);
+        }
+    };
+    let mut pipeline = rebuild(&name, &r, &options.config_edits)?;
+    let writer = match &options.write {
+        Some(out) => {
+            let mut meta = r.meta.clone();
+            meta.extra.insert("checked_from".into(), name.clone());
+            Some(LogWriter::create(out, &meta, recorder::WriterOptions::default())?)
+        }
+        None => None,
+    };
+    let write = |entry: &LogEntry| -> Result<(), AnalyzerError> {
+        match &writer {
+            Some(w) => Ok(w.write(entry.clone())?),
+            None => Ok(()),
+        }
+    };
+    let mut pairing = Pairing::new(&options.tolerances);
+    let mut json = Vec::new();
+    let (mut first_ns, mut last_ns, mut reported_ns) = (None, TimeNs::ZERO, TimeNs::ZERO);
+    let mut last_tick_seq = None;
+    let mut new_output = |pairing: &mut Pairing, report: &mut CheckReport, entry: LogEntry, at: String| {
+        // The recorder leaves out what JSON cannot hold, so the re-run does too.
+        json.clear();
+        if entry.message.write_json(&mut json).is_err() {
+            report.unrecordable += 1;
+            return Ok(());
+        }
+        write(&entry)?;
+        let topic = recorder::topics::topic_of(&entry.message);
+        pairing.new_message(&topic, Side { receive_ns: entry.receive_ns, at, message: entry.message });
+        Ok::<(), AnalyzerError>(())
+    };
+    for entry in &mut reader {
+        let entry = entry?;
+        let first = *first_ns.get_or_insert(entry.receive_ns);
+        last_ns = last_ns.max(entry.receive_ns);
+        if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
+            progress((last_ns - first - reported_ns).0);
+            reported_ns = last_ns - first;
+        }
+        let (receive_ns, capture_ns) = (entry.receive_ns, entry.capture_ns);
+        match &entry.message {
+            Message::Tick(tick) => {
+                report.inputs += 1;
+                write(&entry)?;
+                last_tick_seq = Some(tick.tick_seq);
+                let out = pipeline.tick(tick);
+                let at = format!("tick {}", tick.tick_seq);
+                for message in [
+                    Message::World(out.world),
+                    Message::Decision(out.decision),
+                    Message::Commands(out.commands),
+                    Message::Radio(out.radio),
+                ] {
+                    new_output(&mut pairing, &mut report, LogEntry::at(receive_ns, message), at.clone())?;
+                }
+            }
+            Message::Referee(update) => {
+                report.inputs += 1;
+                pipeline.on_referee(update);
+                write(&entry)?;
+            }
+            Message::CameraFrame(frame) => {
+                report.inputs += 1;
+                let made = pipeline.on_frame(frame);
+                let at = format!("frame {}", frame.frame_seq);
+                write(&entry)?;
+                match made {
+                    Ok(d) => {
+                        let entry = LogEntry { receive_ns, capture_ns, message: Message::Detections(d) };
+                        new_output(&mut pairing, &mut report, entry, at)?;
+                    }
+                    Err(_) => report.vision_errors += 1,
+                }
+            }
+            Message::Detections(d) if !r.rendered => {
+                report.inputs += 1;
+                pipeline.on_detections(d);
+                write(&entry)?;
+            }
+            Message::Detections(d) => {
+                let topic = recorder::topics::topic_of(&entry.message);
+                let at = format!("frame {}", d.frame_seq);
+                pairing.old(&topic, Side { receive_ns, at, message: entry.message });
+            }
+            Message::World(_) | Message::Decision(_) | Message::Commands(_) | Message::Radio(_) => {
+                let topic = recorder::topics::topic_of(&entry.message);
+                let at = last_tick_seq.map(|s| format!("tick {s}")).unwrap_or_else(|| "before the first tick".into());
+                pairing.old(&topic, Side { receive_ns, at, message: entry.message });
+            }
+            Message::SimTruth(_) => write(&entry)?,
+            Message::Timing(_) => {}
+        }
+    }
+    if let Some(w) = writer {
+        w.finish()?;
+        report.written = options.write.as_ref().map(|p| p.display().to_string());
+    }
+    report.topics = pairing.finish();
+    for t in &report.topics {
+        report.compared += t.compared;
+        report.differing += t.differing;
+        report.missing += t.missing;
+        report.extra += t.extra;
+    }
+    let covered = last_ns - first_ns.unwrap_or(last_ns);
+    report.match_s = covered.as_secs_f64();
+    progress((covered - reported_ns).0);
+    report.wall_s = wall.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// Checks several logs in parallel (one log per task); results in the order of `paths`.
+pub fn check_logs(
+    paths: &[PathBuf],
+    options: &CheckOptions,
+    progress: &(dyn Fn(i64) + Sync),
+) -> Vec<Result<CheckReport, AnalyzerError>> {
+    use rayon::prelude::*;
+    paths.par_iter().map(|p| check_log(p, options, progress)).collect()
+}
