@@ -1,7 +1,9 @@
 //! One degree of freedom: a linear Kalman filter on (position, velocity)
 //! with a constant-velocity model whose process noise is a random
 //! acceleration, built on `adskalman`'s predict and update. A heading filter
-//! wraps its innovation and its position into (-π, π].
+//! wraps its innovation and its position into (-π, π]. A robot's x and y
+//! filters carry two such models, quiet and manoeuvring, mixed as an
+//! interacting multiple model.
 //!
 //! Every step can be recorded (prior, posterior, transition) so that a
 //! Rauch–Tung–Striebel pass can smooth the track afterwards; the transition
@@ -100,8 +102,57 @@ pub(crate) struct AxisStep {
 pub(crate) struct Snapshot {
     x: Vector2<f64>,
     p: Matrix2<f64>,
+    modes: Option<Modes>,
     time_ns: TimeNs,
     steps: usize,
+}
+
+/// Two constant-velocity models of one axis, a quiet one (cruising or standing) and a manoeuvring one,
+/// mixed as an interacting multiple model (Blom and Bar-Shalom 1988): the quiet model smooths hard
+/// while the motion is steady, the manoeuvring one takes over within a frame or two of a change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Modes {
+    x: [Vector2<f64>; 2],
+    p: [Matrix2<f64>; 2],
+    /// Probability of each model (quiet, manoeuvring).
+    mu: [f64; 2],
+    quiet_accel_sigma: f64,
+    /// Mean time spent in each model before switching, seconds.
+    sojourn_s: [f64; 2],
+}
+
+impl Modes {
+    /// The mixture of the models as one mean and covariance.
+    fn combined(&self, wrap: bool) -> (Vector2<f64>, Matrix2<f64>) {
+        let x0 = self.x[0];
+        let mut mean = Vector2::zeros();
+        for j in 0..2 {
+            mean += self.mu[j] * (x0 + offset(self.x[j], x0, wrap));
+        }
+        let mut p = Matrix2::zeros();
+        for j in 0..2 {
+            let d = offset(x0 + offset(self.x[j], x0, wrap), mean, wrap);
+            p += self.mu[j] * (self.p[j] + d * d.transpose());
+        }
+        if wrap {
+            mean[0] = wrap_angle(mean[0]);
+        }
+        (mean, p.symmetric_part())
+    }
+}
+
+/// `a - b`, the position the short way round for an angle.
+fn offset(a: Vector2<f64>, b: Vector2<f64>, wrap: bool) -> Vector2<f64> {
+    let mut d = a - b;
+    if wrap {
+        d[0] = wrap_angle(d[0]);
+    }
+    d
+}
+
+/// Log of the normal density of innovation `nu` with variance `s`.
+fn log_likelihood(nu: f64, s: f64) -> f64 {
+    -0.5 * (nu * nu / s + libm::log(std::f64::consts::TAU * s))
 }
 
 /// A filter step that could not be taken; the filter is left as it was.
@@ -120,6 +171,7 @@ pub struct AxisFilter {
     p: Matrix2<f64>,
     time_ns: TimeNs,
     wrap: bool,
+    modes: Option<Modes>,
     history: Option<Vec<AxisStep>>,
 }
 
@@ -140,8 +192,25 @@ impl AxisFilter {
             p: Matrix2::new(position_sigma * position_sigma, 0.0, 0.0, velocity_sigma * velocity_sigma),
             time_ns,
             wrap,
+            modes: None,
             history: None,
         }
+    }
+
+    /// Makes this a two-model filter: besides the constant-velocity model with the acceleration noise given
+    /// to each step, a quiet one with `quiet_accel_sigma`; each kept for `sojourn_s` seconds on average
+    /// (quiet, manoeuvring) before the motion switches. It starts manoeuvring.
+    pub fn with_quiet_mode(mut self, quiet_accel_sigma: f64, sojourn_s: [f64; 2]) -> AxisFilter {
+        let valid = quiet_accel_sigma.is_finite() && quiet_accel_sigma >= 0.0 && sojourn_s.iter().all(|s| *s > 0.0);
+        if valid {
+            self.modes = Some(Modes { x: [self.x; 2], p: [self.p; 2], mu: [0.0, 1.0], quiet_accel_sigma, sojourn_s });
+        }
+        self
+    }
+
+    /// Probability that the motion is in the quiet model (0 for a one-model filter).
+    pub fn quiet_probability(&self) -> f64 {
+        self.modes.map_or(0.0, |m| m.mu[0])
     }
 
     /// Keeps every step from now on, for [`crate::tracking::smooth_detections`].
@@ -163,13 +232,20 @@ impl AxisFilter {
 
     /// The state to go back to if a tentative step is refused.
     pub(crate) fn snapshot(&self) -> Snapshot {
-        Snapshot { x: self.x, p: self.p, time_ns: self.time_ns, steps: self.history.as_ref().map_or(0, Vec::len) }
+        Snapshot {
+            x: self.x,
+            p: self.p,
+            modes: self.modes,
+            time_ns: self.time_ns,
+            steps: self.history.as_ref().map_or(0, Vec::len),
+        }
     }
 
     /// Back to `snapshot`, forgetting the steps recorded since.
     pub(crate) fn restore(&mut self, snapshot: Snapshot) {
         self.x = snapshot.x;
         self.p = snapshot.p;
+        self.modes = snapshot.modes;
         self.time_ns = snapshot.time_ns;
         if let Some(h) = &mut self.history {
             h.truncate(snapshot.steps);
@@ -219,17 +295,34 @@ impl AxisFilter {
     }
 
     /// Carries the filter to `time_ns` (a prior), shifted by a known control effect
-    /// (`d_position`, `d_velocity`) such as the ball's friction.
+    /// (`d_position`, `d_velocity`) such as the ball's friction or a robot's commanded acceleration.
     pub fn predict_to(&mut self, time_ns: TimeNs, accel_sigma: f64, d_position: f64, d_velocity: f64) {
-        let model = ConstantVelocity::new(seconds_between(self.time_ns, time_ns), accel_sigma);
-        let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
-        let mut x = prior.state() + Vector2::new(d_position, d_velocity);
+        let dt = seconds_between(self.time_ns, time_ns);
+        let model = ConstantVelocity::new(dt, accel_sigma);
+        let shift = Vector2::new(d_position, d_velocity);
+        let (x, p, modes) = match self.modes {
+            None => {
+                let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
+                (prior.state() + shift, *prior.covariance(), None)
+            }
+            Some(m) => {
+                let m = self.mix_and_predict(m, dt, accel_sigma, shift);
+                let (x, p) = m.combined(self.wrap);
+                (x, p, Some(m))
+            }
+        };
+        let mut x = x;
         if self.wrap {
             x[0] = wrap_angle(x[0]);
         }
-        if x.iter().all(|v| v.is_finite()) && prior.covariance().iter().all(|v| v.is_finite()) {
+        let finite = x.iter().chain(p.iter()).all(|v| v.is_finite())
+            && modes.is_none_or(|m| {
+                m.mu.iter().chain(m.x.iter().flatten()).chain(m.p.iter().flatten()).all(|v| v.is_finite())
+            });
+        if finite {
             self.x = x;
-            self.p = *prior.covariance();
+            self.p = p;
+            self.modes = modes;
             self.time_ns = time_ns;
             if let Some(h) = &mut self.history {
                 h.push(AxisStep {
@@ -244,10 +337,39 @@ impl AxisFilter {
         }
     }
 
+    /// The IMM's interaction and prediction: each model starts from the mixture of both weighted by the
+    /// chance of having switched into it over `dt_s`, then is carried by its own process noise.
+    fn mix_and_predict(&self, m: Modes, dt_s: f64, accel_sigma: f64, shift: Vector2<f64>) -> Modes {
+        let dt = dt_s.max(0.0);
+        let stay = [libm::exp(-dt / m.sojourn_s[0]), libm::exp(-dt / m.sojourn_s[1])];
+        // switch[i][j]: from model i to model j.
+        let switch = [[stay[0], 1.0 - stay[0]], [1.0 - stay[1], stay[1]]];
+        let mut out = m;
+        let sigmas = [m.quiet_accel_sigma, accel_sigma];
+        for (j, sigma) in sigmas.into_iter().enumerate() {
+            let into_j = [switch[0][j] * m.mu[0], switch[1][j] * m.mu[1]];
+            let c = into_j[0] + into_j[1];
+            let w = if c > 0.0 { [into_j[0] / c, into_j[1] / c] } else { [0.5, 0.5] };
+            let (x0, p0) = Modes { mu: w, ..m }.combined(self.wrap);
+            let prior = ConstantVelocity::new(dt_s, sigma).predict(&StateAndCovariance::new(x0, p0));
+            out.x[j] = prior.state() + shift;
+            out.p[j] = *prior.covariance();
+            out.mu[j] = c;
+        }
+        let total = out.mu[0] + out.mu[1];
+        out.mu = if total > 0.0 { [out.mu[0] / total, out.mu[1] / total] } else { [0.5, 0.5] };
+        out
+    }
+
     /// Adds variance to the velocity (a kick or a collision: the model no longer holds).
     pub fn loosen_velocity(&mut self, velocity_sigma: f64) {
         if velocity_sigma.is_finite() {
             self.p[(1, 1)] += velocity_sigma * velocity_sigma;
+            if let Some(m) = &mut self.modes {
+                for p in &mut m.p {
+                    p[(1, 1)] += velocity_sigma * velocity_sigma;
+                }
+            }
             if let Some(step) = self.history.as_mut().and_then(|h| h.last_mut()) {
                 step.prior_p = self.p;
                 step.post_p = self.p;
@@ -260,14 +382,31 @@ impl AxisFilter {
         if !z.is_finite() || !sigma.is_finite() || sigma <= 0.0 {
             return Err(FilterRejection::NonFinite);
         }
-        // An angle is unwrapped next to the prediction, so the innovation the crate forms is the short way round.
-        let z = if self.wrap { self.x[0] + wrap_angle(z - self.x[0]) } else { z };
-        let prior = StateAndCovariance::new(self.x, self.p);
-        let post = PositionObservation::new(sigma)
-            .update(&prior, &Vector1::new(z), CovarianceUpdateMethod::JosephForm)
-            .map_err(|_| FilterRejection::Degenerate)?;
-        let mut x = *post.state();
-        let p = post.covariance().symmetric_part();
+        let (mut x, p, modes) = match self.modes {
+            None => {
+                let (x, p) = self.updated(self.x, self.p, z, sigma)?;
+                (x, p, None)
+            }
+            Some(m) => {
+                let mut out = m;
+                let mut log_l = [0.0; 2];
+                for (j, l) in log_l.iter_mut().enumerate() {
+                    let nu = if self.wrap { wrap_angle(z - m.x[j][0]) } else { z - m.x[j][0] };
+                    *l = log_likelihood(nu, m.p[j][(0, 0)].max(0.0) + sigma * sigma);
+                    (out.x[j], out.p[j]) = self.updated(m.x[j], m.p[j], z, sigma)?;
+                }
+                // Bayes on the model probabilities, in logs so that a far measurement does not underflow both.
+                let top = log_l[0].max(log_l[1]);
+                let w = [m.mu[0] * libm::exp(log_l[0] - top), m.mu[1] * libm::exp(log_l[1] - top)];
+                let total = w[0] + w[1];
+                if !(total.is_finite() && total > 0.0) {
+                    return Err(FilterRejection::Degenerate);
+                }
+                out.mu = [w[0] / total, w[1] / total];
+                let (x, p) = out.combined(self.wrap);
+                (x, p, Some(out))
+            }
+        };
         if !x.iter().chain(p.iter()).all(|v| v.is_finite()) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
             return Err(FilterRejection::Degenerate);
         }
@@ -276,11 +415,32 @@ impl AxisFilter {
         }
         self.x = x;
         self.p = p;
+        self.modes = modes;
         if let Some(step) = self.history.as_mut().and_then(|h| h.last_mut()) {
             step.post_x = x;
             step.post_p = p;
         }
         Ok(())
+    }
+
+    /// One Kalman update of (`x`, `p`) with position `z`.
+    fn updated(
+        &self,
+        x: Vector2<f64>,
+        p: Matrix2<f64>,
+        z: f64,
+        sigma: f64,
+    ) -> Result<(Vector2<f64>, Matrix2<f64>), FilterRejection> {
+        // An angle is unwrapped next to the prediction, so the innovation the crate forms is the short way round.
+        let z = if self.wrap { x[0] + wrap_angle(z - x[0]) } else { z };
+        let post = PositionObservation::new(sigma)
+            .update(&StateAndCovariance::new(x, p), &Vector1::new(z), CovarianceUpdateMethod::JosephForm)
+            .map_err(|_| FilterRejection::Degenerate)?;
+        let (x, p) = (*post.state(), post.covariance().symmetric_part());
+        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
+            return Err(FilterRejection::Degenerate);
+        }
+        Ok((x, p))
     }
 }
 
@@ -355,6 +515,39 @@ mod tests {
         }
     }
 
+    /// The two-model filter smooths a steady robot harder than the one-model filter, and after a sudden
+    /// acceleration its quiet probability falls and it follows within a few frames.
+    #[test]
+    fn quiet_mode_smooths_steady_motion_and_yields_to_a_manoeuvre() {
+        let mut rng = SeededRng::new(7, 0);
+        let one = AxisFilter::new(TimeNs::ZERO, 0.0, 500.0, 1.3, 100.0, false);
+        let two = one.clone().with_quiet_mode(200.0, [0.5, 0.2]);
+        let (mut one, mut two) = (one, two);
+        let (mut err_one, mut err_two) = (0.0, 0.0);
+        let mut t = TimeNs::ZERO;
+        for k in 1..=300 {
+            t = t + FRAME;
+            let s = t.as_secs_f64();
+            // Steady at 500 mm/s for 3 s, then 3 m/s² of acceleration.
+            let truth = if s <= 3.0 { 500.0 * s } else { 1500.0 + 500.0 * (s - 3.0) + 1500.0 * (s - 3.0).powi(2) };
+            let z = truth + rng.gaussian(1.3);
+            for f in [&mut one, &mut two] {
+                f.predict_to(t, 4000.0, 0.0, 0.0);
+                f.update(z, 1.3).unwrap();
+            }
+            if (60..180).contains(&k) {
+                err_one += (one.position() - truth).powi(2);
+                err_two += (two.position() - truth).powi(2);
+                assert!(two.quiet_probability() > 0.5, "steady at frame {k}: {}", two.quiet_probability());
+            }
+            if k > 190 {
+                assert!(two.quiet_probability() < 0.5, "accelerating at frame {k}");
+                assert!((two.position() - truth).abs() < 5.0, "frame {k}: {} vs {truth}", two.position());
+            }
+        }
+        assert!(err_two < 0.7 * err_one, "two-model {err_two} vs one-model {err_one}");
+    }
+
     /// A NaN or infinite measurement is refused and leaves the filter as it was.
     #[test]
     fn nan_measurement_never_poisons() {
@@ -407,6 +600,32 @@ mod tests {
                 prop_assert!(f.position().is_finite() && f.velocity().is_finite());
                 prop_assert!(f.position_sigma().is_finite());
                 prop_assert!(f.position() > -PI - 1e-12 && f.position() <= PI + 1e-12);
+            }
+        }
+
+        /// The two-model filter, fed anything (NaN, huge jumps, long gaps), keeps finite estimates and mode
+        /// probabilities that sum to one; its combined variance is never below the smaller model's.
+        #[test]
+        fn two_model_filter_stays_a_distribution(
+            zs in proptest::collection::vec(prop_oneof![any::<f64>(), -1e5..1e5f64], 1..40),
+            gaps in proptest::collection::vec(0i64..500_000_000, 40),
+            quiet in 0.0..1000.0f64,
+            wrap in any::<bool>(),
+        ) {
+            let mut f = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 10.0, 100.0, wrap).with_quiet_mode(quiet, [0.5, 0.2]);
+            let mut t = TimeNs::ZERO;
+            for (z, gap) in zs.iter().zip(&gaps) {
+                t = t + TimeNs(*gap);
+                let mut g = f.clone();
+                g.predict_to(t, 4000.0, 0.0, 0.0);
+                if g.update(*z, 1.3).is_ok() {
+                    f = g;
+                }
+                let m = f.modes.expect("two models");
+                prop_assert!(f.position().is_finite() && f.velocity().is_finite() && f.position_sigma().is_finite());
+                prop_assert!((m.mu[0] + m.mu[1] - 1.0).abs() < 1e-9 && m.mu.iter().all(|p| (0.0..=1.0).contains(p)));
+                let smallest = m.p[0][(0, 0)].min(m.p[1][(0, 0)]);
+                prop_assert!(f.p[(0, 0)] >= smallest * (1.0 - 1e-9));
             }
         }
 

@@ -9,6 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 /// How the tracker filters and gates; every figure is configurable, the defaults suit the
 /// simulator's "Realistic" vision and the 2005 robots.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrackingConfig {
     /// Robot position measurement noise, one sigma, millimetres.
     pub robot_position_sigma_mm: f64,
@@ -16,8 +17,13 @@ pub struct TrackingConfig {
     pub robot_heading_sigma_rad: f64,
     /// Ball position measurement noise, one sigma, millimetres.
     pub ball_position_sigma_mm: f64,
-    /// Robot process noise: random acceleration, one sigma, millimetres per second squared.
+    /// Robot process noise while manoeuvring: random acceleration, one sigma, millimetres per second squared.
     pub robot_accel_sigma_mm_per_s2: f64,
+    /// Robot process noise while cruising or standing (the quiet model of the two-model filter on x and y),
+    /// millimetres per second squared; negative for one model only.
+    pub robot_quiet_accel_sigma_mm_per_s2: f64,
+    /// Mean time a robot's motion stays quiet, then manoeuvring, before it switches, seconds.
+    pub robot_mode_sojourn_s: [f64; 2],
     /// Robot turn process noise: random angular acceleration, one sigma, radians per second squared.
     pub robot_alpha_sigma_rad_per_s2: f64,
     /// Ball process noise: random acceleration, one sigma, millimetres per second squared.
@@ -54,10 +60,13 @@ pub struct TrackingConfig {
 impl Default for TrackingConfig {
     fn default() -> TrackingConfig {
         TrackingConfig {
-            robot_position_sigma_mm: 1.5,
-            robot_heading_sigma_rad: 0.012,
-            ball_position_sigma_mm: 1.2,
+            // As the simulator's "Realistic" vision (`VisionNoise::realistic`).
+            robot_position_sigma_mm: 1.3,
+            robot_heading_sigma_rad: 0.01,
+            ball_position_sigma_mm: 1.0,
             robot_accel_sigma_mm_per_s2: 4000.0,
+            robot_quiet_accel_sigma_mm_per_s2: 100.0,
+            robot_mode_sojourn_s: [1.5, 0.2],
             robot_alpha_sigma_rad_per_s2: 40.0,
             ball_accel_sigma_mm_per_s2: 1500.0,
             gate_sigmas: 6.0,
@@ -79,6 +88,7 @@ impl Default for TrackingConfig {
 
 /// Everything the tracker refused or repaired, counted.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrackingCounters {
     /// Detection frames received.
     pub frames: u64,
@@ -110,6 +120,8 @@ pub struct TrackingCounters {
     pub relocations: u64,
     /// Ball updates beyond the gate but within reach (kicks, bounces), followed with a loosened filter.
     pub ball_maneuvers: u64,
+    /// Robot updates beyond the gate but within a collision's reach, followed with a loosened velocity.
+    pub robot_bumps: u64,
 }
 
 /// One robot's filters.
@@ -244,6 +256,12 @@ const TIME_LEAP_NS: i64 = 10_000_000_000;
 const MAX_OFFSET_MM: f64 = 60.0;
 /// Offsets are learned only from robots slower than this (filter lag would read as offset).
 const OFFSET_MAX_SPEED_MM_PER_S: f64 = 800.0;
+/// Only a track updated this recently can claim another id's detection as a misread, nanoseconds.
+const CONFUSION_FRESH_NS: i64 = 100_000_000;
+/// A misread id lies on the robot it belongs to: within this of its track, millimetres.
+const CONFUSION_RADIUS_MM: f64 = 90.0;
+/// Beyond the distance a robot's top speed covers, this much more is still a bump, millimetres.
+const ROBOT_BUMP_MARGIN_MM: f64 = 10.0;
 /// Pattern ids run 0..16.
 const MAX_ROBOT_ID: u8 = 15;
 
@@ -466,12 +484,20 @@ impl Tracker {
         let key = (r.team, r.robot_id);
         let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
         // A detection on top of another robot of the same team that this frame did not report is a misread id.
+        // Only a recently updated track can claim it: a stale one's gate has grown over half the field and
+        // would swallow every detection of its neighbours (and a misread lies on the robot, within a radius).
         let confused = |me: &Tracker| {
             me.robots.iter().any(|(k, tr)| {
                 k.0 == r.team
                     && *k != key
                     && !in_frame.contains(k)
+                    && t.0 - tr.time_ns().0 <= CONFUSION_FRESH_NS
                     && me.robot_distance2(tr, t, r.x_mm, r.y_mm) <= gate2
+                    && {
+                        let a = me.config.robot_accel_sigma_mm_per_s2;
+                        let (px, py) = (tr.x.predicted(t, a).0, tr.y.predicted(t, a).0);
+                        libm::hypot(r.x_mm - px, r.y_mm - py) <= CONFUSION_RADIUS_MM
+                    }
             })
         };
         let Some(track) = self.robots.get(&key) else {
@@ -502,14 +528,23 @@ impl Tracker {
             (t, r.x_mm, r.y_mm, r.heading_rad)
         };
         let d2 = self.robot_distance2(track, at, x, y);
+        let mut bumped = false;
         if d2 > gate2 {
             if confused(self) {
                 self.counters.id_confusions += 1;
                 return;
             }
-            self.counters.outliers += 1;
-            self.relocate(key, at, x, y, heading);
-            return;
+            // Beyond the gate but where a collision could have knocked it: followed with a loosened velocity.
+            let a = self.config.robot_accel_sigma_mm_per_s2;
+            let (px, py) = (track.x.predicted(at, a).0, track.y.predicted(at, a).0);
+            let dt = seconds_between(track_t, at).max(1.0 / 120.0);
+            let reach = self.config.robot_max_speed_mm_per_s * dt + ROBOT_BUMP_MARGIN_MM;
+            if libm::hypot(x - px, y - py) > reach {
+                self.counters.outliers += 1;
+                self.relocate(key, at, x, y, heading);
+                return;
+            }
+            bumped = true;
         }
         let c = self.config.clone();
         let Some(track) = self.robots.get_mut(&key) else { return };
@@ -529,6 +564,10 @@ impl Tracker {
         track.x.predict_to(at, c.robot_accel_sigma_mm_per_s2, 0.0, 0.0);
         track.y.predict_to(at, c.robot_accel_sigma_mm_per_s2, 0.0, 0.0);
         track.heading.predict_to(at, c.robot_alpha_sigma_rad_per_s2, 0.0, 0.0);
+        if bumped {
+            track.x.loosen_velocity(c.robot_max_speed_mm_per_s / 2.0);
+            track.y.loosen_velocity(c.robot_max_speed_mm_per_s / 2.0);
+        }
         let ok = track.x.update(x, c.robot_position_sigma_mm).is_ok()
             && track.y.update(y, c.robot_position_sigma_mm).is_ok()
             && track.heading.update(heading, c.robot_heading_sigma_rad).is_ok();
@@ -541,6 +580,9 @@ impl Tracker {
         }
         track.camera_seen_ns.insert(camera_id, at);
         track.relocation = None;
+        if bumped {
+            self.counters.robot_bumps += 1;
+        }
         if let Some(res) = residual {
             self.learn_offset(camera_id, res);
         }
@@ -577,8 +619,8 @@ impl Tracker {
         let mut track = RobotTrack {
             team: key.0,
             robot_id: key.1,
-            x: AxisFilter::new(t, p.last.1, vx, c.robot_position_sigma_mm, 500.0, false),
-            y: AxisFilter::new(t, p.last.2, vy, c.robot_position_sigma_mm, 500.0, false),
+            x: self.robot_axis(t, p.last.1, vx),
+            y: self.robot_axis(t, p.last.2, vy),
             heading: AxisFilter::new(t, p.heading_rad, 0.0, c.robot_heading_sigma_rad, 3.0, true),
             camera_seen_ns: BTreeMap::new(),
             relocation: None,
@@ -589,6 +631,17 @@ impl Tracker {
             track.heading.record();
         }
         track
+    }
+
+    /// A robot's x or y filter: two models unless the quiet one is switched off.
+    fn robot_axis(&self, t: TimeNs, position: f64, velocity: f64) -> AxisFilter {
+        let c = &self.config;
+        let f = AxisFilter::new(t, position, velocity, c.robot_position_sigma_mm, 500.0, false);
+        if c.robot_quiet_accel_sigma_mm_per_s2 >= 0.0 {
+            f.with_quiet_mode(c.robot_quiet_accel_sigma_mm_per_s2, c.robot_mode_sojourn_s)
+        } else {
+            f
+        }
     }
 
     fn birth(&mut self, key: (Team, u8), t: TimeNs, r: &RobotDetection) {

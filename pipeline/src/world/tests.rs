@@ -392,3 +392,29 @@ fn robot_hidden_behind_the_goal_line_is_not_predicted_through_the_wall() {
         assert!(r.vx_mm_per_s.abs() < 1e-9, "{r:?} still driving into the wall");
     }
 }
+
+/// Regression (robots starved of updates for up to a second in the eval): a robot knocked to a stop by a
+/// collision lands outside its gate, and a teammate's track that had not been updated for half a second
+/// (its gate grown wide) claimed every such detection as a misread id, so the robot's own track was never
+/// updated nor moved. A stale track claims nothing, and a knock within reach is followed.
+#[test]
+fn collision_next_to_a_stale_teammate_is_not_a_misread_id() {
+    let mut w = world();
+    let speed_mm_per_s = 1700.0;
+    let x_at = |k: u32| -800.0 + speed_mm_per_s * f64::from(k.min(40)) * FRAME_NS as f64 * 1e-9;
+    for k in 0..50u32 {
+        let mut robots = vec![robot(Team::Blue, 1, x_at(k), 0.0, 0.0)];
+        // The teammate beside the collision point is missed from frame 10 on.
+        if k < 10 {
+            robots.push(robot(Team::Blue, 2, x_at(40) + 150.0, 60.0, 0.0));
+        }
+        w.on_detections(&frame(0, k, robots, vec![]));
+    }
+    let c = w.counters().clone();
+    assert_eq!((c.id_confusions, c.relocations), (0, 0), "{c:?}");
+    assert!(c.robot_bumps >= 1, "{c:?}");
+    let s = w.estimate();
+    let me = s.robots.iter().find(|r| r.robot_id == 1).expect("robot 1 tracked");
+    assert!((me.x_mm - x_at(40)).abs() < 5.0 && me.vx_mm_per_s.abs() < 300.0, "{me:?}");
+    assert_eq!(w.tracker().robots().find(|t| t.robot_id == 1).map(|t| t.time_ns()), Some(TimeNs(49 * FRAME_NS)));
+}

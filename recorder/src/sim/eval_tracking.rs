@@ -82,9 +82,12 @@ pub struct TrackingFigures {
     pub seam_jump_mean_mm: f64,
     /// Camera changes measured.
     pub seam_events: u64,
-    /// Times a track's prediction to now came more than 150 mm from its own robot: it follows another
-    /// robot, or it was lost (target 0). Such ticks are kept out of the prediction RMSEs.
+    /// Times a track followed another robot than its id: its filtered estimate, at the capture time of its
+    /// last update, more than 150 mm from its own robot then (target 0).
     pub id_swaps: u64,
+    /// Times a track's prediction to now came more than 150 mm from its robot, mostly a robot reappearing
+    /// after seconds hidden behind a goal line (kept out of the prediction RMSEs).
+    pub lost_predictions: u64,
     /// Everything the tracker refused or repaired, summed over seeds.
     pub counters: pipeline::tracking::TrackingCounters,
 }
@@ -199,6 +202,7 @@ pub fn tracking(
         seam_jump_mean_mm: seam_mean,
         seam_events: acc.seam_events,
         id_swaps: acc.id_swaps,
+        lost_predictions: acc.lost_predictions,
         counters,
     })
 }
@@ -241,6 +245,7 @@ struct Acc {
     seam_sum: f64,
     seam_events: u64,
     id_swaps: u64,
+    lost_predictions: u64,
 }
 
 /// Updates averaged on each side of a camera change: a jump is a shift of the mean error, not one noisy step.
@@ -271,6 +276,13 @@ fn mean(errors: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
 /// Farther than this from its robot's truth, a track follows something else, millimetres.
 const SWAP_MM: f64 = 150.0;
 
+/// Per robot at the last tick: whether its track followed another robot, and whether its prediction was lost.
+#[derive(Debug, Clone, Copy, Default)]
+struct Flags {
+    swapped: bool,
+    lost: bool,
+}
+
 fn run_seed(
     preset: &Preset,
     options: &TrackingEvalOptions,
@@ -298,7 +310,7 @@ fn run_seed(
     let mut last_raw: BTreeMap<(Team, u8), (f64, f64, f64)> = BTreeMap::new();
     let mut last_raw_ball: Option<(f64, f64)> = None;
     let mut seam: BTreeMap<(Team, u8), SeamState> = BTreeMap::new();
-    let mut swapped: BTreeMap<(Team, u8), bool> = BTreeMap::new();
+    let mut swapped: BTreeMap<(Team, u8), Flags> = BTreeMap::new();
     let end = TimeNs((options.seconds * 1e9) as i64);
     let mut out = Vec::new();
     let mut next_tick = TimeNs::ZERO;
@@ -438,7 +450,7 @@ fn evaluate_tick(
     truths: &BTreeMap<TimeNs, SimTruth>,
     last_raw: &BTreeMap<(Team, u8), (f64, f64, f64)>,
     last_raw_ball: Option<(f64, f64)>,
-    swapped: &mut BTreeMap<(Team, u8), bool>,
+    swapped: &mut BTreeMap<(Team, u8), Flags>,
 ) {
     let now = truth.sim_ns;
     let predicted = world.predict(now);
@@ -450,10 +462,22 @@ fn evaluate_tick(
         let find = |s: &pipeline::WorldState| s.robots.iter().find(|r| (r.team, r.robot_id) == key).cloned();
         let (Some(p), Some(f)) = (find(&predicted), find(&estimate)) else { continue };
         let e = dist(p.x_mm, p.y_mm, t.x_mm, t.y_mm);
-        let was = swapped.insert(key, e > SWAP_MM).unwrap_or(false);
-        if e > SWAP_MM {
-            if !was {
-                acc.id_swaps += 1;
+        // A swap is judged where the filter is (its last update), so that a robot hidden for a while and
+        // predicted astray is not taken for one.
+        let then =
+            world.tracker().robots().find(|k| (k.team, k.robot_id) == key).and_then(|k| truths.get(&k.time_ns()));
+        let own_then = then.and_then(|s| s.robots.iter().find(|r| (r.team, r.robot_id) == key));
+        let now_flags = Flags {
+            swapped: own_then.is_some_and(|o| dist(f.x_mm, f.y_mm, o.x_mm, o.y_mm) > SWAP_MM),
+            lost: e > SWAP_MM,
+        };
+        let was = swapped.insert(key, now_flags).unwrap_or_default();
+        if now_flags.swapped && !was.swapped {
+            acc.id_swaps += 1;
+        }
+        if now_flags.lost {
+            if !was.lost {
+                acc.lost_predictions += 1;
             }
             continue;
         }
