@@ -70,6 +70,9 @@ impl PipelineConfig {
         let motion = MotionLimits {
             max_speed_mm_per_s: ai.robot.max_speed_mm_per_s,
             max_accel_mm_per_s2: ai.robot.max_accel_mm_per_s2 * 0.85,
+            // Paths are planned again every tick, so running wide of a corner by a little more
+            // than a robot radius costs nothing; slowing to a crawl at every bend costs races.
+            corner_overshoot_mm: 120.0,
             ..MotionLimits::default()
         };
         PipelineConfig {

@@ -246,7 +246,9 @@ impl Ctx<'_> {
         let along_x = if dir.x.abs() > 1e-9 { depth / dir.x.abs() } else { f64::INFINITY };
         let along_y = if dir.y.abs() > 1e-9 { half_w / dir.y.abs() } else { f64::INFINITY };
         let edge = along_x.min(along_y) + g.radius_mm + 60.0;
-        let out = edge.min((threat - self.own_goal).norm() - g.radius_mm * 2.0).max(edge);
+        // Step out to meet a threat up to a metre and a half beyond the area: a wall right in
+        // front of the ball covers the most of the goal, and a dribbler runs into it.
+        let out = ((threat - self.own_goal).norm() - (g.radius_mm + g.front_mm + 120.0)).clamp(edge, edge + 1500.0);
         let spot = self.own_goal + dir * out + dir.perp() * offset_mm;
         self.legal_spot(spot)
     }
