@@ -230,6 +230,8 @@ pub fn diff_logs(old: &Path, new: &Path) -> Result<Vec<TopicCheck>, AnalyzerErro
     let mut pairing = Pairing::new(&tolerances);
     let open = |p: &Path| LogReader::open(p, ReadOptions::default()).map(Iterator::peekable);
     let (mut a, mut b) = (open(old)?, open(new)?);
+    // The last tick seen in each log, to place the messages a tick makes.
+    let mut last_tick = [None, None];
     // Both streams advance together by receive time, so only what is out of step is held.
     loop {
         let ta = a.peek().map(|e| e.as_ref().map(|e| e.receive_ns).unwrap_or(TimeNs::ZERO));
@@ -244,10 +246,18 @@ pub fn diff_logs(old: &Path, new: &Path) -> Result<Vec<TopicCheck>, AnalyzerErro
             continue;
         }
         let topic = recorder::topics::topic_of(&entry.message);
+        let side_tick = &mut last_tick[usize::from(!from_old)];
         let at = match &entry.message {
             pipeline::Message::CameraFrame(f) => format!("frame {}", f.frame_seq),
             pipeline::Message::Detections(d) => format!("frame {}", d.frame_seq),
-            _ => format!("{:.3} s", entry.receive_ns.as_secs_f64()),
+            pipeline::Message::Tick(t) => {
+                *side_tick = Some(t.tick_seq);
+                format!("tick {}", t.tick_seq)
+            }
+            _ => match side_tick {
+                Some(seq) => format!("after tick {seq}"),
+                None => "before the first tick".into(),
+            },
         };
         let side = Side { receive_ns: entry.receive_ns, at, message: entry.message };
         if from_old { pairing.old(&topic, side) } else { pairing.new_message(&topic, side) }

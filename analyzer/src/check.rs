@@ -74,6 +74,8 @@ pub struct CheckReport {
     pub wall_s: f64,
     /// The log the new outputs were written to.
     pub written: Option<String>,
+    /// Damage the reader found and read past (the messages lost with it show up as missing).
+    pub warnings: Vec<String>,
 }
 
 impl CheckReport {
@@ -169,6 +171,9 @@ impl fmt::Display for CheckReport {
                 "  {} new outputs were not finite and left out, as the recorder leaves them out",
                 self.unrecordable
             )?;
+        }
+        for w in &self.warnings {
+            writeln!(f, "  warning: {w}")?;
         }
         if let Some(w) = &self.written {
             writeln!(f, "  new outputs written to {w}")?;
@@ -285,7 +290,7 @@ pub fn check_log(
 ) -> Result<CheckReport, AnalyzerError> {
     let wall = std::time::Instant::now();
     let name = path.display().to_string();
-    let mut reader = match LogReader::open(path, ReadOptions::default()) {
+    let reader = match LogReader::open(path, ReadOptions::default()) {
         Err(RecorderError::FormatVersion { found, supported, .. }) => {
             return Err(AnalyzerError::FormatVersion { path: name, found, supported });
         }
@@ -315,87 +320,93 @@ pub fn check_log(
         }
     };
     let mut pairing = Pairing::new(&options.tolerances);
-    let mut json = Vec::new();
     let (mut first_ns, mut last_ns, mut reported_ns) = (None, TimeNs::ZERO, TimeNs::ZERO);
     let mut last_tick_seq = None;
-    let mut new_output = |pairing: &mut Pairing, report: &mut CheckReport, entry: LogEntry, at: String| {
-        // The recorder leaves out what JSON cannot hold, so the re-run does too.
-        json.clear();
-        if entry.message.write_json(&mut json).is_err() {
-            report.unrecordable += 1;
-            return Ok(());
-        }
+    let new_output = |pairing: &mut Pairing, entry: LogEntry, at: String| {
         write(&entry)?;
         let topic = recorder::topics::topic_of(&entry.message);
         pairing.new_message(&topic, Side { receive_ns: entry.receive_ns, at, message: entry.message });
         Ok::<(), AnalyzerError>(())
     };
-    for entry in &mut reader {
-        let entry = entry?;
-        let first = *first_ns.get_or_insert(entry.receive_ns);
-        last_ns = last_ns.max(entry.receive_ns);
-        if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
-            progress((last_ns - first - reported_ns).0);
-            reported_ns = last_ns - first;
-        }
-        let (receive_ns, capture_ns) = (entry.receive_ns, entry.capture_ns);
-        match &entry.message {
-            Message::Tick(tick) => {
-                report.inputs += 1;
-                write(&entry)?;
-                last_tick_seq = Some(tick.tick_seq);
-                let out = pipeline.tick(tick);
-                let at = format!("tick {}", tick.tick_seq);
-                for message in [
-                    Message::World(out.world),
-                    Message::Decision(out.decision),
-                    Message::Commands(out.commands),
-                    Message::Radio(out.radio),
-                ] {
-                    new_output(&mut pairing, &mut report, LogEntry::at(receive_ns, message), at.clone())?;
+    // Reading and decoding run on their own thread, a few hundred messages ahead of the pipeline.
+    let keep_truth = writer.is_some();
+    let (batches, receive) = std::sync::mpsc::sync_channel(8);
+    let warnings = std::thread::scope(|scope| -> Result<Vec<String>, AnalyzerError> {
+        let ahead = scope.spawn(move || read_ahead(reader, keep_truth, batches));
+        for batch in receive {
+            for entry in batch {
+                let entry = entry?;
+                let first = *first_ns.get_or_insert(entry.receive_ns);
+                last_ns = last_ns.max(entry.receive_ns);
+                if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
+                    progress((last_ns - first - reported_ns).0);
+                    reported_ns = last_ns - first;
                 }
-            }
-            Message::Referee(update) => {
-                report.inputs += 1;
-                pipeline.on_referee(update);
-                write(&entry)?;
-            }
-            Message::CameraFrame(frame) => {
-                report.inputs += 1;
-                let made = pipeline.on_frame(frame);
-                let at = format!("frame {}", frame.frame_seq);
-                write(&entry)?;
-                match made {
-                    Ok(d) => {
-                        let entry = LogEntry { receive_ns, capture_ns, message: Message::Detections(d) };
-                        new_output(&mut pairing, &mut report, entry, at)?;
+                let (receive_ns, capture_ns) = (entry.receive_ns, entry.capture_ns);
+                match &entry.message {
+                    Message::Tick(tick) => {
+                        report.inputs += 1;
+                        write(&entry)?;
+                        last_tick_seq = Some(tick.tick_seq);
+                        let out = pipeline.tick(tick);
+                        let at = format!("tick {}", tick.tick_seq);
+                        for message in [
+                            Message::World(out.world),
+                            Message::Decision(out.decision),
+                            Message::Commands(out.commands),
+                            Message::Radio(out.radio),
+                        ] {
+                            new_output(&mut pairing, LogEntry::at(receive_ns, message), at.clone())?;
+                        }
                     }
-                    Err(_) => report.vision_errors += 1,
+                    Message::Referee(update) => {
+                        report.inputs += 1;
+                        pipeline.on_referee(update);
+                        write(&entry)?;
+                    }
+                    Message::CameraFrame(frame) => {
+                        report.inputs += 1;
+                        let made = pipeline.on_frame(frame);
+                        let at = format!("frame {}", frame.frame_seq);
+                        write(&entry)?;
+                        match made {
+                            Ok(d) => {
+                                let entry = LogEntry { receive_ns, capture_ns, message: Message::Detections(d) };
+                                new_output(&mut pairing, entry, at)?;
+                            }
+                            Err(_) => report.vision_errors += 1,
+                        }
+                    }
+                    Message::Detections(d) if !r.rendered => {
+                        report.inputs += 1;
+                        pipeline.on_detections(d);
+                        write(&entry)?;
+                    }
+                    Message::Detections(d) => {
+                        let topic = recorder::topics::topic_of(&entry.message);
+                        let at = format!("frame {}", d.frame_seq);
+                        pairing.old(&topic, Side { receive_ns, at, message: entry.message });
+                    }
+                    Message::World(_) | Message::Decision(_) | Message::Commands(_) | Message::Radio(_) => {
+                        let topic = recorder::topics::topic_of(&entry.message);
+                        let at = last_tick_seq
+                            .map(|s| format!("tick {s}"))
+                            .unwrap_or_else(|| "before the first tick".into());
+                        pairing.old(&topic, Side { receive_ns, at, message: entry.message });
+                    }
+                    Message::SimTruth(_) => write(&entry)?,
+                    Message::Timing(_) => {}
                 }
             }
-            Message::Detections(d) if !r.rendered => {
-                report.inputs += 1;
-                pipeline.on_detections(d);
-                write(&entry)?;
-            }
-            Message::Detections(d) => {
-                let topic = recorder::topics::topic_of(&entry.message);
-                let at = format!("frame {}", d.frame_seq);
-                pairing.old(&topic, Side { receive_ns, at, message: entry.message });
-            }
-            Message::World(_) | Message::Decision(_) | Message::Commands(_) | Message::Radio(_) => {
-                let topic = recorder::topics::topic_of(&entry.message);
-                let at = last_tick_seq.map(|s| format!("tick {s}")).unwrap_or_else(|| "before the first tick".into());
-                pairing.old(&topic, Side { receive_ns, at, message: entry.message });
-            }
-            Message::SimTruth(_) => write(&entry)?,
-            Message::Timing(_) => {}
         }
-    }
+        Ok(ahead.join().unwrap_or_default())
+    })?;
+    report.warnings = warnings;
     if let Some(w) = writer {
         w.finish()?;
         report.written = options.write.as_ref().map(|p| p.display().to_string());
     }
+    report.unrecordable = pairing.unrecordable();
     report.topics = pairing.finish();
     for t in &report.topics {
         report.compared += t.compared;
@@ -408,6 +419,37 @@ pub fn check_log(
     progress((covered - reported_ns).0);
     report.wall_s = wall.elapsed().as_secs_f64();
     Ok(report)
+}
+
+/// Messages in a batch handed from the reading thread to the pipeline.
+const BATCH: usize = 256;
+
+/// Reads and decodes a log into `out` in batches; truth and timing are left undecoded unless `keep_truth`.
+/// Returns the reader's warnings (damage it read past).
+fn read_ahead<R: std::io::Read + std::io::Seek>(
+    mut reader: LogReader<R>,
+    keep_truth: bool,
+    out: std::sync::mpsc::SyncSender<Vec<Result<LogEntry, RecorderError>>>,
+) -> Vec<String> {
+    let mut batch = Vec::with_capacity(BATCH);
+    while let Some(raw) = reader.next_raw() {
+        let item = match raw {
+            Ok(raw) if !keep_truth && matches!(raw.channel.topic.as_str(), "/sim/truth" | "/timing") => continue,
+            Ok(raw) => match reader.decode(raw) {
+                Ok(Some(entry)) => Ok(entry),
+                Ok(None) => continue,
+                Err(e) => Err(e),
+            },
+            Err(e) => Err(e),
+        };
+        batch.push(item);
+        // A closed channel means the check stopped early; reading stops with it.
+        if batch.len() == BATCH && out.send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))).is_err() {
+            return Vec::new();
+        }
+    }
+    let _ = out.send(batch);
+    reader.warnings().iter().map(ToString::to_string).collect()
 }
 
 /// Checks several logs in parallel (one log per task); results in the order of `paths`.

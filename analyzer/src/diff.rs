@@ -256,11 +256,17 @@ struct Lane {
 pub(crate) struct Pairing<'a> {
     tolerances: &'a Tolerances,
     lanes: BTreeMap<String, Lane>,
+    unrecordable: u64,
 }
 
 impl<'a> Pairing<'a> {
     pub(crate) fn new(tolerances: &'a Tolerances) -> Pairing<'a> {
-        Pairing { tolerances, lanes: BTreeMap::new() }
+        Pairing { tolerances, lanes: BTreeMap::new(), unrecordable: 0 }
+    }
+
+    /// New messages left out because a log could not hold them.
+    pub(crate) fn unrecordable(&self) -> u64 {
+        self.unrecordable
     }
 
     fn lane(&mut self, topic: &str) -> &mut Lane {
@@ -283,9 +289,16 @@ impl<'a> Pairing<'a> {
 
     fn pair(&mut self, topic: &str) {
         let tolerances = self.tolerances;
-        let lane = self.lane(topic);
+        let Some(lane) = self.lanes.get_mut(topic) else { return };
         while !lane.old.is_empty() && !lane.new.is_empty() {
             let (Some(old), Some(new)) = (lane.old.pop_front(), lane.new.pop_front()) else { break };
+            // The recorder leaves out what JSON cannot hold (not finite), so the re-run's such message has
+            // no recorded partner. Only a message unequal to a recorded (finite) one can be such.
+            if old.message != new.message && new.message.to_json().is_err() {
+                self.unrecordable += 1;
+                lane.old.push_front(old);
+                continue;
+            }
             lane.check.compared += 1;
             if let Some(field) = first_difference(&old.message, &new.message, tolerances) {
                 lane.check.differing += 1;
