@@ -286,6 +286,15 @@ impl Pipeline {
         if speed > cap && speed > 0.0 {
             (vx, vy) = (vx * cap / speed, vy * cap / speed);
         }
+        // A moving target: its own velocity on top, within the speed limit.
+        if intent.target_vel.is_finite() && intent.target_vel != Vec2::ZERO {
+            (vx, vy) = (vx + intent.target_vel.x, vy + intent.target_vel.y);
+            let total = libm::hypot(vx, vy);
+            if total > limits.max_speed_mm_per_s && total > 0.0 {
+                let k = limits.max_speed_mm_per_s / total;
+                (vx, vy) = (vx * k, vy * k);
+            }
+        }
         let omega = self.turn_rate(wrap_angle(intent.face_rad - me.heading_rad));
         // Into the robot's frame at the middle of the interval, as it turns while it drives.
         let mid_heading = me.heading_rad + omega * dt_s * 0.5;

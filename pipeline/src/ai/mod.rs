@@ -211,7 +211,7 @@ impl Ctx<'_> {
         let g = &self.cfg.robot;
         let f = &self.cfg.field;
         let mut p = if target.is_finite() { target } else { Vec2::ZERO };
-        p = self.cfg.field_clamp(p, g.radius_mm + 60.0);
+        p = self.cfg.field_clamp(p, f.boundary_mm);
         if matches!(self.phase, Phase::PrepareKickoff { .. } | Phase::Kickoff { ours: false }) {
             let s = self.own_side.sign();
             if p.x * s < g.radius_mm + 50.0 {
@@ -229,8 +229,10 @@ impl Ctx<'_> {
                 p = ball + away * keep;
             }
         }
-        p = keep_out_of_defence_areas(f, p, g.radius_mm + 40.0);
-        self.cfg.field_clamp(p, g.radius_mm + 60.0)
+        p = keep_out_of_defence_areas(f, p, g.radius_mm + 70.0);
+        // No further out than the field lines: beyond them the cameras lose sight of a robot,
+        // and a robot nobody sees cannot be sent back.
+        self.cfg.field_clamp(p, f.boundary_mm)
     }
 
     /// The spot on the line from `threat` to our goal, just outside our

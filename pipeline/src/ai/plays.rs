@@ -93,11 +93,12 @@ pub(super) fn root(ctx: &Ctx, mem: &mut Memory) -> (DecisionNode, Vec<Intent>) {
     };
     // Field players never drive straight into a defence area, whatever a skill asked.
     for intent in intents.iter_mut().filter(|i| i.avoid_defence_areas && !i.halt) {
-        let legal = super::keep_out_of_defence_areas(&ctx.cfg.field, intent.target, ctx.cfg.robot.radius_mm + 40.0);
+        let legal = super::keep_out_of_defence_areas(&ctx.cfg.field, intent.target, ctx.cfg.robot.radius_mm + 70.0);
         if legal != intent.target {
             intent.target = legal;
             intent.direct = false;
             intent.kick_mm_per_s = 0.0;
+            intent.target_vel = Vec2::ZERO;
         }
     }
     let estimate = children.iter().map(|c| c.success_estimate).fold(0.0, f64::max);
@@ -624,7 +625,19 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
         })
         .collect();
     for (id, (name, spot, _)) in assign(ctx, mem, &remaining, &roles) {
-        let intent = Intent::go_to(ctx, id, spot, (ball - spot).angle(), name);
+        let mut intent = Intent::go_to(ctx, id, spot, (ball - spot).angle(), name);
+        // Inside the distance to keep: out first, towards our own goal, not straight away from
+        // the ball (which near the centre spot would be into the other half).
+        let keep = ctx.ball_clearance();
+        if let Some(me) = ctx.our(id)
+            && keep > 0.0
+            && me.pos.dist(ball) < keep
+        {
+            let away = ((me.pos - ball).unit() + (ctx.own_goal - ball).unit()).unit();
+            intent.target = ball + away * (keep + 80.0);
+            intent.direct = true;
+            intent.action = "clear_off";
+        }
         mem.roles.insert(id, name);
         children.push(leaf(&intent, 0.5));
         intents.push(intent);

@@ -29,6 +29,9 @@ pub struct Intent {
     pub direct: bool,
     /// Stop now (halt).
     pub halt: bool,
+    /// How fast the target itself moves, field frame, millimetres per second (a rolling ball
+    /// being chased): added to the command so the robot does not brake for a point that moves on.
+    pub target_vel: Vec2,
     /// What the skill is doing, for the decision log.
     pub action: &'static str,
 }
@@ -47,6 +50,7 @@ impl Intent {
             avoid_defence_areas: true,
             direct: false,
             halt: false,
+            target_vel: Vec2::ZERO,
             action,
         }
     }
@@ -64,6 +68,7 @@ impl Intent {
             avoid_defence_areas: true,
             direct: true,
             halt: true,
+            target_vel: Vec2::ZERO,
             action: "halt",
         }
     }
@@ -198,6 +203,7 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
         intent.dribble = true;
         intent.direct = true;
         intent.max_speed_mm_per_s = 1200.0 + away_mm_per_s;
+        intent.target_vel = ctx.ball_vel;
         return intent;
     }
     // Circle round the ball to the spot behind it; the planner keeps clear of the ball on the way.
@@ -206,6 +212,7 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
     let mut intent = Intent::go_to(ctx, id, behind, face, "approach");
     intent.avoid_ball_mm = if behind_ball && lateral < 150.0 { 0.0 } else { g.radius_mm + 60.0 };
     intent.dribble = to_ball.norm() < 400.0;
+    intent.target_vel = ctx.ball_vel;
     intent
 }
 
