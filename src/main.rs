@@ -18,6 +18,48 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Play a simulated match in real time (or --fast, lockstep) with our pipeline, recording everything.
+    Play {
+        /// Field preset: small-2005, div-b, or a preset .toml file.
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// The built-in team we play: balanced, aggressive, defensive or idle.
+        #[arg(long, default_value = "balanced")]
+        opponent: recorder::sim::OpponentStyle,
+        /// Our team's colour.
+        #[arg(long, value_enum, default_value_t = TeamColour::Blue)]
+        team: TeamColour,
+        /// What the cameras deliver.
+        #[arg(long, value_enum, default_value_t = VisionMode::Detections)]
+        vision: VisionMode,
+        /// Lighting of rendered frames.
+        #[arg(long, default_value = "uniform")]
+        scenario: recorder::sim::LightScenario,
+        /// Share of camera frames dropped before delivery (0 to 1): a camera that stalls now and then.
+        #[arg(long, default_value_t = 0.0)]
+        frame_drop: f64,
+        /// Stop after this much match time (default: the whole match, two halves).
+        #[arg(long, value_parser = parse_time)]
+        duration: Option<TimeNs>,
+        /// Lockstep, as fast as the machine allows, instead of real time.
+        #[arg(long)]
+        fast: bool,
+        /// Seed of every random draw.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Where the radio packets go: sim (the simulated robots) or serial:PATH[@BAUD] (real robots).
+        #[arg(long, default_value = "sim")]
+        radio: recorder::radio::RadioTarget,
+        /// The log to write (default: logs/local/play-YYYYmmdd-HHMMSS.mcap).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Messages the log writer may hold before live play drops them (a slow disk).
+        #[arg(long, default_value_t = 4096, hide = true)]
+        log_queue: usize,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Inspect, repair and export match logs (MCAP files).
     #[command(subcommand)]
     Log(LogCommand),
@@ -63,6 +105,15 @@ enum VisionMode {
     Detections,
     /// Rendered camera frames (and no detections: vision makes those).
     Rendered,
+}
+
+/// A team colour on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq)]
+enum TeamColour {
+    /// Blue centre markers.
+    Blue,
+    /// Yellow centre markers.
+    Yellow,
 }
 
 /// Who plays a team in a simulated match.
@@ -438,6 +489,24 @@ fn progress(len: u64, what: &str) -> ProgressBar {
     );
     bar.set_message(what.to_owned());
     bar
+}
+
+/// `logs/local/play-YYYYmmdd-HHMMSS.mcap`, in UTC.
+fn default_play_log() -> PathBuf {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rest) = ((secs / 86_400) as i64, secs % 86_400);
+    // Days since 1970-01-01 to a civil date (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    let (h, m, s) = (rest / 3600, rest / 60 % 60, rest % 60);
+    PathBuf::from(format!("logs/local/play-{year:04}{month:02}{day:02}-{h:02}{m:02}{s:02}.mcap"))
 }
 
 fn meta(seed: u64) -> recorder::LogMeta {
@@ -847,6 +916,81 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     r.score_yellow,
                     report.messages()
                 );
+            }
+        }
+        Command::Play {
+            preset,
+            opponent,
+            team,
+            vision,
+            scenario,
+            frame_drop,
+            duration,
+            fast,
+            seed,
+            radio,
+            out,
+            log_queue,
+            json,
+        } => {
+            if !(0.0..=1.0).contains(&frame_drop) {
+                bail!("--frame-drop {frame_drop}: give a share from 0 to 1");
+            }
+            if fast && radio != recorder::radio::RadioTarget::Sim {
+                bail!(
+                    "--fast plays lockstep against the simulated robots; a serial radio needs real time (leave out --fast)"
+                );
+            }
+            let preset = recorder::sim::Preset::load(&preset)?;
+            let team = match team {
+                TeamColour::Blue => Team::Blue,
+                TeamColour::Yellow => Team::Yellow,
+            };
+            let mut game = recorder::play::MatchSetup::new(preset, seed, team, opponent);
+            game.sim.frame_drop = frame_drop;
+            if vision == VisionMode::Rendered {
+                game.sim.vision = None;
+                game.sim.frames = Some(scenario);
+            }
+            let setup = recorder::live::LiveSetup::new(game, duration, radio);
+            let out = out.unwrap_or_else(default_play_log);
+            let meta = setup.meta(meta(seed), !fast)?;
+            let options = recorder::WriterOptions { queue_depth: log_queue, ..recorder::WriterOptions::default() };
+            let writer = recorder::LogWriter::create(&out, &meta, options)?;
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let on_ctrl_c = std::sync::Arc::clone(&stop);
+            ctrlc::set_handler(move || on_ctrl_c.store(true, std::sync::atomic::Ordering::Relaxed))
+                .context("cannot install the Ctrl-C handler")?;
+            let summary = if fast {
+                let total_s = duration.map(|d| d.as_secs_f64()).unwrap_or(2.0 * setup.game.sim.preset.half_duration_s);
+                let bar = progress(total_s as u64, "playing");
+                let summary = recorder::live::play_lockstep(&setup, writer, &stop, &mut |t| {
+                    bar.set_position(t.as_secs_f64() as u64)
+                })?;
+                bar.finish_and_clear();
+                summary
+            } else {
+                use std::io::{IsTerminal, Write};
+                let terminal = std::io::stderr().is_terminal();
+                let options = recorder::live::LiveOptions { stop, ..recorder::live::LiveOptions::default() };
+                let summary = recorder::live::play_live(&setup, writer, options, &mut |status| {
+                    if terminal {
+                        eprint!("\r\x1b[2K{status}");
+                        let _ = std::io::stderr().flush();
+                    }
+                })?;
+                if terminal {
+                    eprint!("\r\x1b[2K");
+                }
+                summary
+            };
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                print!("{summary}");
+            }
+            if let Some(e) = &summary.log_error {
+                bail!("the match was played but its log is incomplete: {e}");
             }
         }
         Command::Check { logs, tolerances, set, write, bless, json } => {

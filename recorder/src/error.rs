@@ -193,6 +193,24 @@ pub enum RecorderError {
         /// What is wrong, with line and key where the parser knows them.
         reason: String,
     },
+    /// The radio's serial port could not be opened or written.
+    #[error(
+        "radio {port}: cannot {action}: {reason}; check that the radio is plugged in, that {port} is its port (e.g. /dev/ttyUSB0) and that you may open it (the dialout group)"
+    )]
+    Radio {
+        /// The serial port.
+        port: String,
+        /// What was being done (`open`, `write a packet to`).
+        action: String,
+        /// What the operating system said.
+        reason: String,
+    },
+    /// A thread of the live loop stopped by panicking.
+    #[error("the {thread} thread of the live loop panicked; the log holds what was recorded up to then")]
+    LiveThread {
+        /// Which thread.
+        thread: &'static str,
+    },
     /// Recover was asked to overwrite its own input.
     #[error("{path}: recover would overwrite its input; give a different output file")]
     SameFile {

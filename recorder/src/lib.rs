@@ -32,9 +32,11 @@
 pub mod bench;
 pub mod calibration;
 mod error;
+pub mod live;
 mod log;
 pub mod planner_bench;
 pub mod play;
+pub mod radio;
 pub mod sample;
 pub mod sim;
 
