@@ -320,3 +320,201 @@ fn check_exits_1_on_a_difference_and_2_when_it_cannot_check() {
     assert!(ok(&["check", sample.to_str().unwrap(), log_arg]).contains("skipped, not a match of our pipeline"));
     assert!(fails(&["check", "missing.mcap"]).contains("missing.mcap"));
 }
+
+/// The far end of a serial radio: reads a pseudo-terminal's master side and finds the packets in
+/// the bytes, as a robot's receiver does, until told to stop.
+struct RobotEmulator {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: std::thread::JoinHandle<(Vec<pipeline::radio::Packet>, pipeline::radio::DeframeCounts)>,
+}
+
+impl RobotEmulator {
+    fn start(mut master: serialport::TTYPort) -> RobotEmulator {
+        use std::io::Read;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let told = std::sync::Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let mut deframer = pipeline::radio::Deframer::new();
+            let mut packets = Vec::new();
+            let mut buf = [0u8; 4096];
+            while !told.load(std::sync::atomic::Ordering::Relaxed) {
+                match master.read(&mut buf) {
+                    Ok(n) => deframer.push(&buf[..n]),
+                    // Nothing within the port's timeout, or no one has the other end open yet.
+                    Err(_) => std::thread::sleep(Duration::from_millis(5)),
+                }
+                while let Some(p) = deframer.next_packet() {
+                    packets.push(p);
+                }
+            }
+            (packets, deframer.counts())
+        });
+        RobotEmulator { stop, thread }
+    }
+
+    /// Stops reading and closes the master side (the far end goes away).
+    fn finish(self) -> (Vec<pipeline::radio::Packet>, pipeline::radio::DeframeCounts) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.thread.join().unwrap()
+    }
+}
+
+/// A new pseudo-terminal pair behind `link` (a symbolic link, re-pointed atomically), so the binary
+/// reopening `link` finds the new far end as it would a replugged radio.
+fn radio_pair(link: &Path) -> (serialport::TTYPort, serialport::TTYPort) {
+    let (master, slave) = serialport::TTYPort::pair().expect("a pseudo-terminal pair");
+    // The pair's descriptors would be inherited by the binary, which would then hold the far end
+    // open itself; copies closed on exec keep the far end ours alone.
+    let (master, slave) = (master.try_clone_native().unwrap(), slave.try_clone_native().unwrap());
+    let pts = serialport::SerialPort::name(&slave).expect("the slave side has a path");
+    let tmp = link.with_extension("new");
+    let _ = std::fs::remove_file(&tmp);
+    std::os::unix::fs::symlink(&pts, &tmp).unwrap();
+    std::fs::rename(&tmp, link).unwrap();
+    (master, slave)
+}
+
+fn play_serial(dir: &Path, duration: &str) -> std::process::Child {
+    let link = dir.join("radio");
+    let log = dir.join("serial.mcap");
+    Command::new(env!("CARGO_BIN_EXE_wingers"))
+        .args(["play", "--duration", duration, "--json", "--out", log.to_str().unwrap()])
+        .arg(format!("--radio=serial:{}@115200", link.display()))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the wingers binary runs")
+}
+
+fn summary_of(child: std::process::Child) -> serde_json::Value {
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "wingers play failed:\n{}{}", text(&out.stdout), text(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&out.stdout)))
+}
+
+/// The recorded radio packets of a log, as (sequence, robot ids).
+fn recorded_packets(log: &Path) -> Vec<(u8, Vec<u8>)> {
+    let reader = recorder::LogReader::open(log, recorder::ReadOptions::default()).unwrap();
+    reader
+        .filter_map(|e| match e.unwrap().message {
+            pipeline::Message::Radio(r) => {
+                Some((r.packet_seq as u8, r.decoded.iter().map(|c| c.robot_id).collect::<Vec<_>>()))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn serial_radio_delivers_every_packet_to_a_robot_emulator() {
+    let dir = tempfile::tempdir().unwrap();
+    let (master, _slave) = radio_pair(&dir.path().join("radio"));
+    let emulator = RobotEmulator::start(master);
+    let summary = summary_of(play_serial(dir.path(), "3s"));
+    std::thread::sleep(Duration::from_millis(100));
+    let (packets, counts) = emulator.finish();
+    let ticks = summary["ticks"].as_u64().unwrap();
+    assert!((80..=91).contains(&ticks), "about 30 ticks a second for 3 s: {summary}");
+    assert_eq!(summary["radio_sent"], ticks, "{summary}");
+    assert_eq!((summary["radio_lost"].as_u64(), summary["radio_errors"].as_u64()), (Some(0), Some(0)), "{summary}");
+    assert_eq!(packets.len() as u64, ticks, "every packet written arrived: {counts:?}");
+    assert_eq!((counts.lost_packets, counts.bad_crc, counts.skipped_bytes), (0, 0, 0), "{counts:?}");
+    // What arrived is what the log says was sent, packet by packet.
+    let arrived: Vec<(u8, Vec<u8>)> =
+        packets.iter().map(|p| (p.seq, p.commands.iter().map(|c| c.robot_id).collect())).collect();
+    assert_eq!(arrived, recorded_packets(&dir.path().join("serial.mcap")));
+    assert!(packets.iter().any(|p| !p.commands.is_empty()), "commands for our robots");
+    // Serial play is live play like any other: its log re-runs exactly.
+    ok(&["check", dir.path().join("serial.mcap").to_str().unwrap()]);
+}
+
+#[test]
+fn serial_radio_reconnects_when_the_far_end_comes_back_and_counts_what_was_lost() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("radio");
+    let (master, slave) = radio_pair(&link);
+    let first = RobotEmulator::start(master);
+    let child = play_serial(dir.path(), "4s");
+    std::thread::sleep(Duration::from_millis(1300));
+    // The far end goes away: both sides of the first pair close, the binary's writes fail.
+    let (before, _) = first.finish();
+    drop(slave);
+    std::thread::sleep(Duration::from_millis(800));
+    let (master, _slave) = radio_pair(&link);
+    let second = RobotEmulator::start(master);
+    let summary = summary_of(child);
+    std::thread::sleep(Duration::from_millis(100));
+    let (after, counts) = second.finish();
+    let (sent, lost) = (summary["radio_sent"].as_u64().unwrap(), summary["radio_lost"].as_u64().unwrap());
+    assert!(before.len() >= 25, "packets before the far end went: {}", before.len());
+    assert!(after.len() >= 30, "packets after it came back: {} ({summary})", after.len());
+    assert!(summary["radio_reconnects"].as_u64().unwrap() >= 1, "{summary}");
+    assert!(summary["radio_errors"].as_u64().unwrap() >= 1, "{summary}");
+    assert!((15..=60).contains(&lost), "about 0.8 s of packets lost: {summary}");
+    assert_eq!(sent + lost, summary["ticks"].as_u64().unwrap(), "every tick's packet sent or counted lost");
+    // A packet written just before the first pair closed may not have been read; none goes astray beyond that.
+    let arrived = (before.len() + after.len()) as u64;
+    assert!(arrived <= sent && sent - arrived <= 3, "{arrived} arrived of {sent} sent");
+    assert!(counts.lost_packets == 0, "the second far end sees a gap-free stream after its first packet");
+    let messages = summary["radio_error_messages"].as_array().unwrap();
+    assert!(messages[0].as_str().unwrap().contains("radio "), "{summary}");
+    // The log's timing records the losses too.
+    let log = dir.path().join("serial.mcap");
+    let reader = recorder::LogReader::open(&log, recorder::ReadOptions::default()).unwrap();
+    let last_lost = reader
+        .filter_map(|e| match e.unwrap().message {
+            pipeline::Message::Timing(t) => t.drops.iter().find(|d| d.sink == "radio_lost").map(|d| d.dropped),
+            _ => None,
+        })
+        .last()
+        .unwrap();
+    assert_eq!(last_lost, lost);
+}
+
+#[test]
+fn ctrl_c_ends_play_cleanly_with_a_complete_log_that_checks_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("interrupted.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_wingers"))
+        .args(["play", "--duration", "60s", "--json", "--out", log.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let summary = summary_of(child);
+    assert_eq!(summary["stopped"], true, "{summary}");
+    assert!(summary["match_time_s"].as_f64().unwrap() < 5.0, "{summary}");
+    let info = ok(&["log", "info", log.to_str().unwrap()]);
+    assert!(info.contains("complete"), "{info}");
+    ok(&["check", log.to_str().unwrap()]);
+}
+
+#[test]
+fn play_fast_records_a_lockstep_match_that_checks_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("fast.mcap");
+    let start = Instant::now();
+    let summary: serde_json::Value = serde_json::from_str(&ok(&[
+        "play",
+        "--fast",
+        "--duration",
+        "5s",
+        "--team",
+        "yellow",
+        "--json",
+        "--out",
+        log.to_str().unwrap(),
+    ]))
+    .unwrap();
+    assert!(start.elapsed().as_secs_f64() < 5.0, "lockstep is faster than real time");
+    assert_eq!(summary["played"], "lockstep");
+    assert!(summary["ticks"].as_u64().unwrap() >= 150, "{summary}");
+    ok(&["check", log.to_str().unwrap()]);
+    let err = fails(&["play", "--fast", "--radio", "serial:/dev/null", "--out", log.to_str().unwrap()]);
+    assert!(err.contains("serial radio needs real time"), "{err}");
+    let err = fails(&["play", "--radio", "serial:/dev/no-such-radio", "--out", log.to_str().unwrap()]);
+    assert!(err.contains("/dev/no-such-radio") && err.contains("cannot open"), "{err}");
+}

@@ -645,6 +645,12 @@ fn run_sim(
         shared.score_blue.store(sim.referee.score_blue, Ordering::Relaxed);
         shared.score_yellow.store(sim.referee.score_yellow, Ordering::Relaxed);
     }
+    // The tick thread learns the match is over when this closes; packets still on their way are taken
+    // until the radio thread ends, so the last one is not counted lost to a finished match.
+    drop(inputs);
+    if let Some(radio) = radio {
+        for _late in radio.iter() {}
+    }
     sim_end(&sim, radio_decode_errors)
 }
 
