@@ -31,6 +31,8 @@ use std::collections::BTreeMap;
 /// Turn rate per radian of heading error. With vision and radio some 70 ms
 /// late, a loop gain above about 1/(2·70 ms) rings; 6 per second keeps a margin.
 const TURN_GAIN_PER_S: f64 = 8.0;
+/// Within this distance of a moving target the robot takes on all of its velocity.
+const FOLLOW_TARGET_WITHIN_MM: f64 = 1500.0;
 /// A robot whose tracked velocity is this far from its last command is ramped from the tracked one.
 const RAMP_TRUST_MM_PER_S: f64 = 600.0;
 /// Speed per millimetre left to go near the end of a path, for the same reason.
@@ -286,9 +288,15 @@ impl Pipeline {
         if speed > cap && speed > 0.0 {
             (vx, vy) = (vx * cap / speed, vy * cap / speed);
         }
-        // A moving target: its own velocity on top, within the speed limit.
-        if intent.target_vel.is_finite() && intent.target_vel != Vec2::ZERO {
-            (vx, vy) = (vx + intent.target_vel.x, vy + intent.target_vel.y);
+        // A moving target: as much of its own velocity on top as goes our way along the path
+        // (a ball kicked away must not drag the robot off its path), within the speed limit.
+        // Close to the target the whole of it: the robot then moves with the ball it lines up on.
+        let heading_along = path.get(1).map(|p| (Vec2::from(*p) - here).unit()).unwrap_or(Vec2::ZERO);
+        let along_mm_per_s = intent.target_vel.dot(heading_along);
+        let push =
+            if left_mm < FOLLOW_TARGET_WITHIN_MM { intent.target_vel } else { heading_along * along_mm_per_s.max(0.0) };
+        if push.is_finite() && push != Vec2::ZERO {
+            (vx, vy) = (vx + push.x, vy + push.y);
             let total = libm::hypot(vx, vy);
             if total > limits.max_speed_mm_per_s && total > 0.0 {
                 let k = limits.max_speed_mm_per_s / total;

@@ -108,7 +108,27 @@ pub struct MatchResult {
     pub first_shot_s: Option<f64>,
     /// Rule violations by our team, by kind (each counted once per robot per occurrence).
     pub violations: std::collections::BTreeMap<String, u64>,
+    /// The first violations, with when and who, for finding out why.
+    pub violation_events: Vec<ViolationEvent>,
 }
+
+/// One rule violation by one of our robots.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ViolationEvent {
+    /// Match time, seconds.
+    pub time_s: f64,
+    /// Which rule.
+    pub kind: String,
+    /// The robot.
+    pub robot_id: u8,
+    /// Where it was, millimetres.
+    pub x_mm: f64,
+    /// Where it was, millimetres.
+    pub y_mm: f64,
+}
+
+/// Violations listed with time and place (the counts go on regardless).
+const VIOLATION_EVENTS_KEPT: usize = 50;
 
 impl MatchResult {
     /// Every violation, all kinds together.
@@ -246,9 +266,12 @@ impl Match {
         use crate::sim::PlayState;
         let now = self.sim.now();
         let play = self.sim.referee.play();
-        if play != self.play_since.0 {
+        let previous = self.play_since.0;
+        if play != previous {
             self.play_since = (play, now);
         }
+        // The kick-off may be taken: from now the ball is the kicker's, and everyone must be home.
+        let kickoff_starts = matches!(play, PlayState::Kickoff(_)) && matches!(previous, PlayState::PrepareKickoff(_));
         let settled = (now - self.play_since.1).as_secs_f64() > COMPLY_S;
         let physics = &self.sim.physics;
         let f = &physics.field;
@@ -258,8 +281,9 @@ impl Match {
         let mut now_violating = std::collections::BTreeSet::new();
         for r in physics.robots.iter().filter(|r| r.team == team && r.active) {
             let keep_away = match play {
-                PlayState::Stop | PlayState::PrepareKickoff(_) => true,
-                PlayState::FreeKick(t) | PlayState::Kickoff(t) => t != team,
+                PlayState::Stop => true,
+                // The side taking a kick-off or free kick may come to the ball.
+                PlayState::PrepareKickoff(t) | PlayState::FreeKick(t) | PlayState::Kickoff(t) => t != team,
                 _ => false,
             };
             if settled && keep_away && r.pos.dist(ball) < 500.0 - 50.0 {
@@ -268,24 +292,42 @@ impl Match {
             if settled && play == PlayState::Stop && r.vel.norm() > 1500.0 + 100.0 {
                 now_violating.insert(("stop_speed", r.robot_id));
             }
+            // The rule is about the ball: a field player touching it while partly inside
+            // either defence area (being pushed into one is not a foul).
+            let on_ball = physics.ball.held_by == Some((team, r.robot_id))
+                || (physics.last_touch == Some((team, r.robot_id))
+                    && r.pos.dist(ball) < physics.robot_spec.radius_mm + physics.ball_spec.radius_mm + 10.0);
             if r.robot_id != goalie_id
+                && on_ball
                 && matches!(play, PlayState::Running | PlayState::FreeKick(_) | PlayState::Kickoff(_))
             {
-                let inside = |side| f.in_defence_area(side, r.pos.point());
-                if inside(own) || inside(own.opposite()) {
-                    now_violating.insert(("defence_area", r.robot_id));
+                let partly_inside = |side: pipeline::Side| {
+                    let depth = f.half_length_mm() - r.pos.x * side.sign();
+                    let reach = physics.robot_spec.radius_mm;
+                    depth <= f.defence_depth_mm + reach && r.pos.y.abs() <= f.defence_width_mm / 2.0 + reach
+                };
+                if partly_inside(own) || partly_inside(own.opposite()) {
+                    now_violating.insert(("defence_area_touch", r.robot_id));
                 }
             }
-            if settled
-                && matches!(play, PlayState::PrepareKickoff(_))
-                && r.pos.x * own.sign() < -physics.robot_spec.radius_mm
-            {
+            if kickoff_starts && r.pos.x * own.sign() < -physics.robot_spec.radius_mm {
                 now_violating.insert(("kickoff_half", r.robot_id));
             }
         }
         for v in &now_violating {
             if !self.violating.contains(v) {
                 *self.result.violations.entry(v.0.to_string()).or_default() += 1;
+                if self.result.violation_events.len() < VIOLATION_EVENTS_KEPT
+                    && let Some(r) = physics.robots.iter().find(|r| r.team == team && r.robot_id == v.1)
+                {
+                    self.result.violation_events.push(ViolationEvent {
+                        time_s: now.as_secs_f64(),
+                        kind: v.0.to_string(),
+                        robot_id: v.1,
+                        x_mm: r.pos.x,
+                        y_mm: r.pos.y,
+                    });
+                }
             }
         }
         self.violating = now_violating;
