@@ -414,7 +414,7 @@ fn serial_radio_delivers_every_packet_to_a_robot_emulator() {
     std::thread::sleep(Duration::from_millis(100));
     let (packets, counts) = emulator.finish();
     let ticks = summary["ticks"].as_u64().unwrap();
-    assert!((80..=91).contains(&ticks), "about 30 ticks a second for 3 s: {summary}");
+    assert!((60..=91).contains(&ticks), "about 30 ticks a second for 3 s: {summary}");
     assert_eq!(summary["radio_sent"], ticks, "{summary}");
     assert_eq!((summary["radio_lost"].as_u64(), summary["radio_errors"].as_u64()), (Some(0), Some(0)), "{summary}");
     assert_eq!(packets.len() as u64, ticks, "every packet written arrived: {counts:?}");

@@ -252,6 +252,8 @@ pub struct LiveSummary {
     pub log_offered: u64,
     /// Messages the log holds.
     pub log_messages: u64,
+    /// Messages the log writer could not encode (not finite) and left out.
+    pub log_rejected: u64,
     /// Why the log stopped taking messages (a full disk), if it did; play went on.
     pub log_error: Option<String>,
     /// Entries each further sink dropped.
@@ -300,9 +302,10 @@ impl fmt::Display for LiveSummary {
         }
         writeln!(
             f,
-            "  drops: inputs {}, log {}{}; radio: {} sent, {} lost, {} errors, {} reconnects",
+            "  drops: inputs {}, log {} (and {} left out as not finite){}; radio: {} sent, {} lost, {} errors, {} reconnects",
             self.input_drops,
             self.log_dropped,
+            self.log_rejected,
             self.sink_drops.iter().map(|(s, n)| format!(", {s} {n}")).collect::<String>(),
             self.radio_sent,
             self.radio_lost,
@@ -331,7 +334,24 @@ pub fn play_lockstep(
     let path = writer.path().to_owned();
     let mut game = Match::new(setup.game.clone())?;
     let until = setup.duration.unwrap_or(TimeNs::from_secs(1_000_000));
-    let mut sink = |entry| writer.write(entry);
+    let rendered = setup.game.sim.frames.is_some();
+    let (mut inputs, mut frames_by_camera) = (0u64, BTreeMap::<u8, u64>::new());
+    let mut sink = |entry: LogEntry| {
+        match &entry.message {
+            // Detections of a rendered match are vision's output, not inputs.
+            Message::Detections(d) if !rendered => {
+                inputs += 1;
+                *frames_by_camera.entry(d.camera_id).or_default() += 1;
+            }
+            Message::CameraFrame(f) => {
+                inputs += 1;
+                *frames_by_camera.entry(f.camera_id).or_default() += 1;
+            }
+            Message::Referee(_) => inputs += 1,
+            _ => {}
+        }
+        writer.write(entry)
+    };
     while game.now() < until && !game.finished() && !stop.load(Ordering::Relaxed) {
         let next = (game.now() + TimeNs::from_secs(1)).min(until);
         game.run_until(next, &mut sink)?;
@@ -339,6 +359,7 @@ pub fn play_lockstep(
     }
     let report = writer.finish()?;
     let r = game.result();
+    let match_s = r.match_time_s.max(1e-9);
     Ok(LiveSummary {
         log: path,
         played: "lockstep".into(),
@@ -350,7 +371,11 @@ pub fn play_lockstep(
         goals_for: r.goals_for,
         goals_against: r.goals_against,
         ticks: r.ticks,
+        inputs,
+        fps_by_camera: frames_by_camera.into_iter().map(|(c, n)| (c, n as f64 / match_s)).collect(),
+        log_offered: report.messages() + report.rejected,
         log_messages: report.messages(),
+        log_rejected: report.rejected,
         radio_sent: r.ticks,
         vision_errors: r.vision_errors,
         radio_errors: r.radio_errors,
@@ -533,9 +558,9 @@ pub fn play_live(
     let radio_errors = radio_thread.join().map_err(|_| RecorderError::LiveThread { thread: "radio" })?;
     let mut t = ticked;
     let log_dropped = t.writer.dropped();
-    let (log_messages, log_error) = match t.writer.finish() {
-        Ok(report) => (report.messages(), t.log_error),
-        Err(e) => (0, t.log_error.or(Some(e.to_string()))),
+    let (log_messages, log_rejected, log_error) = match t.writer.finish() {
+        Ok(report) => (report.messages(), report.rejected, t.log_error),
+        Err(e) => (0, 0, t.log_error.or(Some(e.to_string()))),
     };
     let match_s = sim_end.match_time.as_secs_f64();
     let (goals_for, goals_against) = match our_team {
@@ -562,6 +587,7 @@ pub fn play_live(
         log_dropped,
         log_offered: t.log_offered,
         log_messages,
+        log_rejected,
         log_error,
         sink_drops: t.sink_drops,
         radio_sent: t.link.sent,
