@@ -325,6 +325,7 @@ fn check_exits_1_on_a_difference_and_2_when_it_cannot_check() {
 /// the bytes, as a robot's receiver does, until told to stop.
 struct RobotEmulator {
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    received: std::sync::Arc<std::sync::atomic::AtomicUsize>,
     thread: std::thread::JoinHandle<(Vec<pipeline::radio::Packet>, pipeline::radio::DeframeCounts)>,
 }
 
@@ -333,6 +334,8 @@ impl RobotEmulator {
         use std::io::Read;
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let told = std::sync::Arc::clone(&stop);
+        let received = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let count = std::sync::Arc::clone(&received);
         let thread = std::thread::spawn(move || {
             let mut deframer = pipeline::radio::Deframer::new();
             let mut packets = Vec::new();
@@ -346,10 +349,20 @@ impl RobotEmulator {
                 while let Some(p) = deframer.next_packet() {
                     packets.push(p);
                 }
+                count.store(packets.len(), std::sync::atomic::Ordering::Relaxed);
             }
             (packets, deframer.counts())
         });
-        RobotEmulator { stop, thread }
+        RobotEmulator { stop, received, thread }
+    }
+
+    /// Waits until `n` packets have arrived (a loaded machine starts the binary slowly).
+    fn wait_for(&self, n: usize) {
+        let start = Instant::now();
+        while self.received.load(std::sync::atomic::Ordering::Relaxed) < n {
+            assert!(start.elapsed() < Duration::from_secs(20), "no {n} packets within 20 s");
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 
     /// Stops reading and closes the master side (the far end goes away).
@@ -435,7 +448,7 @@ fn serial_radio_reconnects_when_the_far_end_comes_back_and_counts_what_was_lost(
     let (master, slave) = radio_pair(&link);
     let first = RobotEmulator::start(master);
     let child = play_serial(dir.path(), "4s");
-    std::thread::sleep(Duration::from_millis(1300));
+    first.wait_for(25);
     // The far end goes away: both sides of the first pair close, the binary's writes fail.
     let (before, _) = first.finish();
     drop(slave);
@@ -452,9 +465,10 @@ fn serial_radio_reconnects_when_the_far_end_comes_back_and_counts_what_was_lost(
     assert!(summary["radio_errors"].as_u64().unwrap() >= 1, "{summary}");
     assert!((15..=60).contains(&lost), "about 0.8 s of packets lost: {summary}");
     assert_eq!(sent + lost, summary["ticks"].as_u64().unwrap(), "every tick's packet sent or counted lost");
-    // A packet written just before the first pair closed may not have been read; none goes astray beyond that.
+    // Around the moment the first pair closed a written packet may go unread, or one may arrive whose
+    // flush then failed (counted lost); none goes astray beyond that.
     let arrived = (before.len() + after.len()) as u64;
-    assert!(arrived <= sent && sent - arrived <= 3, "{arrived} arrived of {sent} sent");
+    assert!(arrived.abs_diff(sent) <= 3, "{arrived} arrived of {sent} sent");
     assert!(counts.lost_packets == 0, "the second far end sees a gap-free stream after its first packet");
     let messages = summary["radio_error_messages"].as_array().unwrap();
     assert!(messages[0].as_str().unwrap().contains("radio "), "{summary}");
