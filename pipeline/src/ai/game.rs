@@ -106,9 +106,13 @@ impl GameTracker {
         self.stage
     }
 
-    /// The side whose goal we defend now.
+    /// The side whose goal we defend now (from half time on, the second half's).
     pub fn our_side(&self) -> Side {
-        if self.stage == GameState::SecondHalf { self.first_half_side.opposite() } else { self.first_half_side }
+        if matches!(self.stage, GameState::HalfTime | GameState::SecondHalf) {
+            self.first_half_side.opposite()
+        } else {
+            self.first_half_side
+        }
     }
 
     /// Takes a referee command.

@@ -20,13 +20,14 @@ const HALF_TIME_S: f64 = 5.0;
 /// Time to get into kick-off positions (a 9 m field at 3 m/s, with margin).
 const KICKOFF_PREP_S: f64 = 4.0;
 
-/// Which side a team defends in a half (blue defends negative x in the first half).
+/// Which side a team defends in a half (blue defends negative x in the first half;
+/// from half time on, the other).
 pub fn defended_side(team: Team, stage: GameState) -> Side {
     let first = match team {
         Team::Blue => Side::Negative,
         Team::Yellow => Side::Positive,
     };
-    if stage == GameState::SecondHalf { first.opposite() } else { first }
+    if matches!(stage, GameState::HalfTime | GameState::SecondHalf) { first.opposite() } else { first }
 }
 
 fn other(team: Team) -> Team {
@@ -192,7 +193,13 @@ impl AutoReferee {
             self.stage = next;
             self.stage_start_ns = now;
             self.pending.clear();
-            self.issue(now, RefereeCommand::Halt, None, out);
+            if next == GameState::HalfTime {
+                // Play stops but robots may move: the teams change ends before the second half.
+                physics.place_ball(V2::ZERO);
+                self.issue(now, RefereeCommand::Stop, Some(V2::ZERO), out);
+            } else {
+                self.issue(now, RefereeCommand::Halt, None, out);
+            }
             return;
         }
         // Scheduled restarts.
