@@ -47,7 +47,7 @@ enum Command {
         /// Seed of every random draw.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Where the radio packets go: sim (the simulated robots) or serial:PATH[@BAUD] (real robots).
+        /// Where the radio packets go: sim (the simulated robots) or `serial:PATH[@BAUD]` (real robots).
         #[arg(long, default_value = "sim")]
         radio: recorder::radio::RadioTarget,
         /// The log to write (default: logs/local/play-YYYYmmdd-HHMMSS.mcap).

@@ -28,8 +28,10 @@ use crate::{
 };
 use std::collections::BTreeMap;
 
-/// Turn rate per radian of heading error. With vision and radio some 70 ms
-/// late, a loop gain above about 1/(2·70 ms) rings; 6 per second keeps a margin.
+/// Turn rate per radian of heading error. Vision and radio are some 70 ms late, which would
+/// make a gain above about 1/(2·70 ms) ring; the world model predicts our robots' headings from
+/// the commands they were sent, which takes most of that delay out, and 8 per second settles
+/// without ringing in the simulator (12 rang).
 const TURN_GAIN_PER_S: f64 = 8.0;
 /// Within this distance of a moving target the robot takes on all of its velocity.
 const FOLLOW_TARGET_WITHIN_MM: f64 = 1500.0;
@@ -221,6 +223,13 @@ impl Pipeline {
             kick_mm_per_s: 0.0,
             dribble: false,
             path: vec![here.point()],
+        };
+        // A target that is not a number (a skill fed an unusable ball) holds the robot where it is.
+        let intent = &Intent {
+            target: if intent.target.is_finite() { intent.target } else { here },
+            target_vel: if intent.target_vel.is_finite() { intent.target_vel } else { Vec2::ZERO },
+            face_rad: if intent.face_rad.is_finite() { intent.face_rad } else { me.heading_rad },
+            ..intent.clone()
         };
         if intent.halt {
             self.last_velocity.insert(intent.robot_id, (0.0, 0.0));

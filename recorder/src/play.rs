@@ -152,6 +152,8 @@ pub struct Match {
     result: MatchResult,
     /// The play state and since when it holds, for the rule checks.
     play_since: (crate::sim::PlayState, TimeNs),
+    /// Our goalie, the one robot the defence-area rule allows on the ball there.
+    goalie_id: u8,
     /// Violations in progress, so one lasting many ticks counts once.
     violating: std::collections::BTreeSet<(&'static str, u8)>,
 }
@@ -181,6 +183,7 @@ impl Match {
             batch: Vec::new(),
             result: MatchResult::default(),
             play_since: (crate::sim::PlayState::Halt, TimeNs::ZERO),
+            goalie_id: setup.pipeline.ai.goalie_id,
             violating: std::collections::BTreeSet::new(),
         })
     }
@@ -277,7 +280,7 @@ impl Match {
         let f = &physics.field;
         let own = crate::sim::defended_side(team, self.sim.referee.stage());
         let ball = physics.ball.pos;
-        let goalie_id = 0;
+        let goalie_id = self.goalie_id;
         let mut now_violating = std::collections::BTreeSet::new();
         for r in physics.robots.iter().filter(|r| r.team == team && r.active) {
             let keep_away = match play {

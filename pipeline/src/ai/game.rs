@@ -73,9 +73,11 @@ pub struct GameTracker {
     stage: GameState,
     /// Where the ball was when a restart was allowed; play runs once it leaves.
     restart_ball: Option<Vec2>,
-    /// Where the referee last placed the ball.
+    /// Where the referee last placed the ball, until a restart uses it.
     placed_ball: Option<Vec2>,
-    /// Goals for and against.
+    /// The last command's sequence number: a referee repeats its command in every packet.
+    last_command_seq: Option<u32>,
+    /// Our goals.
     pub score_ours: u32,
     /// Goals against.
     pub score_theirs: u32,
@@ -91,6 +93,7 @@ impl GameTracker {
             stage: GameState::PreGame,
             restart_ball: None,
             placed_ball: None,
+            last_command_seq: None,
             score_ours: 0,
             score_theirs: 0,
         }
@@ -118,11 +121,16 @@ impl GameTracker {
     /// Takes a referee command.
     pub fn on_referee(&mut self, update: &RefereeUpdate) {
         self.stage = update.stage;
+        let repeated = self.last_command_seq == Some(update.command_seq);
+        self.last_command_seq = Some(update.command_seq);
         let (ours, theirs) = match self.our_team {
             Team::Blue => (update.score_blue, update.score_yellow),
             Team::Yellow => (update.score_yellow, update.score_blue),
         };
         (self.score_ours, self.score_theirs) = (ours, theirs);
+        if repeated {
+            return;
+        }
         let us = |t: Team| t == self.our_team;
         self.phase = match update.command {
             RefereeCommand::Halt | RefereeCommand::Timeout(_) => Phase::Halt,
@@ -143,7 +151,7 @@ impl GameTracker {
         // The restart is measured from where the referee put the ball: the tracked ball may
         // still be catching up with a placement. Without a placement, from the next tick's ball.
         self.restart_ball = match update.command {
-            RefereeCommand::NormalStart | RefereeCommand::FreeKick(_) => self.placed_ball,
+            RefereeCommand::NormalStart | RefereeCommand::FreeKick(_) => self.placed_ball.take(),
             _ => None,
         };
     }
@@ -168,8 +176,9 @@ mod tests {
     use crate::TimeNs;
 
     fn update(command: RefereeCommand, stage: GameState) -> RefereeUpdate {
+        static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(1);
         RefereeUpdate {
-            command_seq: 0,
+            command_seq: SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
             command,
             stage,
             stage_remaining_ns: TimeNs::ZERO,
@@ -196,5 +205,16 @@ mod tests {
         assert_eq!(g.our_side(), Side::Positive);
         g.on_referee(&update(RefereeCommand::Halt, GameState::SecondHalf));
         assert_eq!(g.our_side(), Side::Negative);
+    }
+
+    /// A referee repeats its last command in every packet: a repeated start does not skip the kick-off.
+    #[test]
+    fn a_repeated_command_changes_nothing() {
+        let mut g = GameTracker::new(Team::Blue, Side::Negative);
+        g.on_referee(&update(RefereeCommand::PrepareKickoff(Team::Blue), GameState::FirstHalf));
+        let start = update(RefereeCommand::NormalStart, GameState::FirstHalf);
+        g.on_referee(&start);
+        g.on_referee(&start);
+        assert_eq!(g.phase(), Phase::Kickoff { ours: true });
     }
 }

@@ -183,7 +183,8 @@ impl Ctx<'_> {
         self.ours.iter().find(|b| b.robot_id == id)
     }
 
-    /// Speed limit for the phase (the rules cap it at 1.5 m/s while stopped).
+    /// Speed limit for the phase, millimetres per second (the rules cap it at 1.5 m/s while
+    /// stopped; we keep 1.3 m/s for a margin).
     pub fn speed_limit(&self) -> f64 {
         match self.phase {
             Phase::Stop => 1300.0,
@@ -191,7 +192,8 @@ impl Ctx<'_> {
         }
     }
 
-    /// How far to keep from the ball in this phase (rules: 500 mm when stopped or at the other side's restart).
+    /// How far to keep from the ball in this phase, millimetres (the rules say 500 mm when stopped or
+    /// at the other side's restart; we keep 650 mm for a margin).
     pub fn ball_clearance(&self) -> f64 {
         match self.phase {
             Phase::Stop
@@ -222,17 +224,31 @@ impl Ctx<'_> {
                 p = if p.norm() > 1.0 { p.unit() * r } else { Vec2::new(s * r, 0.0) };
             }
         }
-        if let Some(ball) = self.ball {
-            let keep = self.ball_clearance();
-            if keep > 0.0 && p.dist(ball) < keep {
-                let away = if p.dist(ball) > 1.0 { (p - ball).unit() } else { (self.own_goal - ball).unit() };
-                p = ball + away * keep;
-            }
-        }
         p = keep_out_of_defence_areas(f, p, g.radius_mm + 70.0);
         // No further out than the field lines: beyond them the cameras lose sight of a robot,
         // and a robot nobody sees cannot be sent back.
-        self.cfg.field_clamp(p, f.boundary_mm)
+        p = self.cfg.field_clamp(p, f.boundary_mm);
+        // The distance from the ball last, since the steps above can move a point back towards it:
+        // of the points just outside that distance, the legal one nearest the target.
+        if let Some(ball) = self.ball {
+            let keep = self.ball_clearance();
+            if keep > 0.0 && p.dist(ball) < keep {
+                let kickoff = matches!(self.phase, Phase::PrepareKickoff { .. } | Phase::Kickoff { ours: false });
+                let legal = |q: Vec2| {
+                    q == self.cfg.field_clamp(q, f.boundary_mm)
+                        && q == keep_out_of_defence_areas(f, q, g.radius_mm + 70.0)
+                        && (!kickoff || q.x * self.own_side.sign() >= g.radius_mm + 50.0)
+                };
+                let best = (0..32)
+                    .map(|k| ball + Vec2::from_angle(f64::from(k) * std::f64::consts::TAU / 32.0) * (keep + 20.0))
+                    .filter(|q| legal(*q))
+                    .min_by(|a, b| a.dist(p).total_cmp(&b.dist(p)));
+                if let Some(q) = best {
+                    p = q;
+                }
+            }
+        }
+        p
     }
 
     /// The spot on the line from `threat` to our goal, just outside our
@@ -276,7 +292,7 @@ fn push_out_of_defence_area(f: &FieldGeometry, side: Side, p: Vec2, margin_mm: f
     if to_front <= to_side {
         Vec2::new(s * (f.half_length_mm() - inner), p.y)
     } else {
-        Vec2::new(p.x, p.y.signum() * half_w + if p.y == 0.0 { half_w } else { 0.0 })
+        Vec2::new(p.x, if p.y >= 0.0 { half_w } else { -half_w })
     }
 }
 

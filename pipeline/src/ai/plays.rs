@@ -258,8 +258,9 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
     let direct_q = shot_quality(ctx, ball, Some(handler));
     let passing = ctx.cfg.enabled("passing_game");
     let spots = receive_spots(ctx, mem, field.len().saturating_sub(1));
+    mem.receive_spots = spots.iter().map(|s| s.0).collect();
     let threats = threats(ctx);
-    let in_their_half = (ball - ctx.own_goal).dot(-ctx.own_goal) > 0.0;
+    let in_their_half = ball.dot(-ctx.own_goal) > 0.0;
     let (offence_weight, situation) = if p_ball > 0.6 {
         (if in_their_half { 0.7 } else { 0.6 }, "offence")
     } else if p_ball < 0.4 {
@@ -300,7 +301,9 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
         .copied()
         .max_by(|a, b| biased(a).total_cmp(&biased(b)).then(b.0.cmp(&a.0)))
         .unwrap_or((1, 0.0, 0.0, 0.0));
-    let kept = mem.attackers == Some(best.0);
+    // Kept by the margin: the current split won only thanks to its bonus.
+    let unbiased_best = options.iter().map(|o| o.1).fold(f64::NEG_INFINITY, f64::max);
+    let kept = mem.attackers == Some(best.0) && best.1 < unbiased_best;
     let (k_attack, score, attack_est, defence_est) = best;
     mem.attackers = Some(k_attack);
     mem.handler = Some(handler);
@@ -470,7 +473,7 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
         .map(|o| Alternative {
             behaviour: format!("attack {} + defence {}", o.0, n - o.0),
             robot_ids: field.to_vec(),
-            success_estimate: o.1.clamp(0.0, 1.0),
+            success_estimate: if o.1.is_finite() { o.1.clamp(0.0, 1.0) } else { 0.0 },
         })
         .collect();
     alternatives.sort_by(|a, b| b.success_estimate.total_cmp(&a.success_estimate).then(a.behaviour.cmp(&b.behaviour)));

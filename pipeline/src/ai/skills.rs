@@ -273,12 +273,6 @@ pub fn receive(ctx: &Ctx, id: u8, spot: Vec2) -> Intent {
     Intent::go_to(ctx, id, spot, (ball - spot).angle(), "wait")
 }
 
-/// Stand on the line from `threat` to our goal, `offset_mm` to its side, just outside the defence area.
-pub fn block(ctx: &Ctx, id: u8, threat: Vec2, offset_mm: f64) -> Intent {
-    let spot = ctx.block_spot(threat, offset_mm);
-    Intent::go_to(ctx, id, spot, (threat - spot).angle(), "block")
-}
-
 /// Stay between an opponent and the ball, goal side, to deny a pass and a shot.
 pub fn mark(ctx: &Ctx, id: u8, opponent: Vec2) -> Intent {
     let ball = ctx.ball.unwrap_or(ctx.their_goal);
@@ -299,7 +293,13 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
     let slow_in_area = v.norm() < 400.0 && f.in_defence_area(ctx.own_side, ball.point());
     let mut intent = if slow_in_area && ctx.ball.is_some() {
         let to = Vec2::new(0.0, if ball.y >= 0.0 { f.half_width_mm() * 0.8 } else { -f.half_width_mm() * 0.8 });
-        handle_ball(ctx, id, Aim::Clear { to })
+        let mut intent = handle_ball(ctx, id, Aim::Clear { to });
+        // The goalie may go into its own area, where the field players' spots are pushed out of.
+        if intent.action == "approach" {
+            let dir = (to - ball).unit();
+            intent.target = ball - dir * (g.front_mm + g.ball_radius_mm + 70.0);
+        }
+        intent
     } else {
         let reach = f.goal_width_mm / 2.0 - g.radius_mm * 0.5;
         let line_x = ctx.own_goal.x + out.x * (g.radius_mm + 40.0);

@@ -172,6 +172,8 @@ pub struct DeframeCounts {
     pub bad_count: u64,
     /// Packets missing between sequence numbers received.
     pub lost_packets: u64,
+    /// Packets whose sequence number was not ahead of the last one (repeated or late).
+    pub repeated_packets: u64,
 }
 
 /// Finds packets in a byte stream, as a robot's receiver does.
@@ -228,10 +230,16 @@ impl Deframer {
                 Ok(packet) => {
                     self.buffer.drain(..len);
                     self.counts.packets += 1;
-                    if let Some(last) = self.last_seq {
-                        self.counts.lost_packets += u64::from(packet.seq.wrapping_sub(last).wrapping_sub(1));
+                    // Ahead by 1 to 128 is new (the gap lost); anything else repeats or is late.
+                    let ahead = self.last_seq.map(|last| packet.seq.wrapping_sub(last));
+                    match ahead {
+                        Some(0) | Some(129..=255) => self.counts.repeated_packets += 1,
+                        Some(step) => {
+                            self.counts.lost_packets += u64::from(step - 1);
+                            self.last_seq = Some(packet.seq);
+                        }
+                        None => self.last_seq = Some(packet.seq),
                     }
-                    self.last_seq = Some(packet.seq);
                     return Some(packet);
                 }
                 Err(_) => {
@@ -356,6 +364,18 @@ mod tests {
             encode(0, &[RadioCommand { robot_id: 130, ..Default::default() }]),
             Err(PipelineError::RadioRobotId { robot_id: 130 })
         ));
+    }
+
+    /// A packet received twice counts as repeated, not as 255 lost.
+    #[test]
+    fn deframer_counts_a_doubled_packet_as_repeated() {
+        let mut deframer = Deframer::new();
+        for seq in [7u8, 8, 8, 9] {
+            deframer.push(&encode(seq, &[]).unwrap());
+        }
+        while deframer.next_packet().is_some() {}
+        assert_eq!(deframer.counts().lost_packets, 0);
+        assert_eq!(deframer.counts().repeated_packets, 1);
     }
 
     /// Gaps in the sequence numbers are counted as lost packets, across the wrap.
