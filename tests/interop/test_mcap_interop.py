@@ -117,13 +117,19 @@ def test_summary_statistics_and_metadata(sample):
         assert header.profile == "wingers"
 
 
-def test_the_stored_log_in_the_repository_decodes():
+def test_the_stored_logs_in_the_repository_decode():
+    """Every stored log decodes in full; every one has the world and ticks, and the
+    corpus as a whole holds camera video (detection-level matches have none)."""
     stored = sorted((ROOT / "logs").glob("*.mcap"))
     assert stored, "logs/ holds at least one log"
+    topics_everywhere = set()
     for log in stored:
         messages = read_all(log)
-        assert len(messages) > 100
-        assert {c.topic for _, c, _, _ in messages} >= {"/camera/0/image", "/world", "/tick"}
+        assert len(messages) > 100, log
+        topics = {c.topic for _, c, _, _ in messages}
+        assert topics >= {"/world", "/tick"}, log
+        topics_everywhere |= topics
+    assert "/camera/0/image" in topics_everywhere
 
 
 def test_sigkilled_log_opens_normally_after_recover(tmp_path):
