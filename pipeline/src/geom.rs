@@ -120,14 +120,16 @@ impl Neg for Vec2 {
     }
 }
 
-/// `angle_rad` wrapped into (-π, π].
+/// `angle_rad` wrapped into (-π, π]; a non-finite angle comes back as it went in, so the
+/// caller's own check for NaN still sees it.
 pub fn wrap_angle(angle_rad: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     if !angle_rad.is_finite() {
-        return 0.0;
+        return angle_rad;
     }
-    let a = angle_rad - TAU * libm::floor((angle_rad + PI) / TAU);
-    if a <= -PI { a + TAU } else { a }
+    // IEEE remainder is exact, so even a huge angle lands in [-π, π].
+    let w = libm::remainder(angle_rad, TAU);
+    if w <= -PI { w + TAU } else { w.min(PI) }
 }
 
 /// Distance from `p` to the segment from `a` to `b`.

@@ -20,16 +20,7 @@ pub(crate) fn seconds_between(from: TimeNs, to: TimeNs) -> f64 {
     (to.0 - from.0) as f64 * 1e-9
 }
 
-/// Wraps an angle into (-π, π].
-pub fn wrap_angle(angle_rad: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    if !angle_rad.is_finite() {
-        return angle_rad;
-    }
-    // IEEE remainder is exact, so even a huge angle lands in [-π, π].
-    let w = libm::remainder(angle_rad, TAU);
-    if w <= -PI { w + TAU } else { w.min(PI) }
-}
+pub use crate::geom::wrap_angle;
 
 /// Constant velocity over `dt`, with white acceleration noise held over the step.
 struct ConstantVelocity {
