@@ -249,10 +249,7 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
     }
     // The ball handler: whoever meets the ball soonest, the current one with a head start.
     let g = &ctx.cfg.robot;
-    let handler = *field
-        .iter()
-        .min_by(|&&a, &&b| handler_cost(ctx, mem, a).total_cmp(&handler_cost(ctx, mem, b)).then(a.cmp(&b)))
-        .unwrap_or(&field[0]);
+    let handler = best_handler(ctx, mem, field).unwrap_or(field[0]);
     let p_ball = ball_chance(ctx, Some(handler));
     let ball = ctx.ball.unwrap_or(Vec2::ZERO);
     let direct_q = shot_quality(ctx, ball, Some(handler));
@@ -509,6 +506,11 @@ fn zone_name(ctx: &Ctx, ball: Vec2) -> &'static str {
     }
 }
 
+/// The robot of `ids` with the lowest handler cost (the lower id on a tie).
+fn best_handler(ctx: &Ctx, mem: &Memory, ids: &[u8]) -> Option<u8> {
+    ids.iter().copied().min_by(|&a, &b| handler_cost(ctx, mem, a).total_cmp(&handler_cost(ctx, mem, b)).then(a.cmp(&b)))
+}
+
 fn handler_cost(ctx: &Ctx, mem: &Memory, id: u8) -> f64 {
     let Some(b) = ctx.our(id) else { return f64::INFINITY };
     if mem.pass.is_some_and(|p| p.receiver == id) {
@@ -603,10 +605,7 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
     let mut remaining: Vec<u8> = field.to_vec();
     let mut children = Vec::new();
     if ours_to_take && !remaining.is_empty() {
-        let kicker = *remaining
-            .iter()
-            .min_by(|&&a, &&b| handler_cost(ctx, mem, a).total_cmp(&handler_cost(ctx, mem, b)).then(a.cmp(&b)))
-            .unwrap_or(&remaining[0]);
+        let kicker = best_handler(ctx, mem, &remaining).unwrap_or(remaining[0]);
         remaining.retain(|&id| id != kicker);
         let dir = (ctx.their_goal - ball).unit();
         let spot = ball - dir * (g.front_mm + g.ball_radius_mm + 150.0);

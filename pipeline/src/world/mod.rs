@@ -344,31 +344,24 @@ impl WorldModel {
             let h = h_ns as f64 * 1e-9;
             // The command in force during this step: the newest sent before it, unless the link timed out.
             let in_force = sent.iter().rev().find(|s| s.at_ns <= at);
-            let (fwd, left, w) = match in_force {
+            let command = match in_force {
                 Some(s) if at.0 - s.at_ns.0 <= self.config.command_timeout_ns.0 => {
-                    (s.forward_mm_per_s, s.left_mm_per_s, s.omega_rad_per_s)
+                    Some((s.forward_mm_per_s, s.left_mm_per_s, s.omega_rad_per_s))
                 }
-                Some(_) => (0.0, 0.0, 0.0),
+                Some(_) => Some((0.0, 0.0, 0.0)),
                 // Nothing sent before this moment: the observed motion goes on.
-                None => {
-                    px += vx * h;
-                    py += vy * h;
-                    heading += omega * h;
-                    let mut v = [vx, vy];
-                    [px, py] = self.inside_walls([px, py], &mut v);
-                    [vx, vy] = v;
-                    at = TimeNs(at.0 + h_ns);
-                    continue;
-                }
+                None => None,
             };
-            let (mut tx, mut ty) = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
-            let (s, c) = (libm::sin(heading), libm::cos(heading));
-            (tx, ty) = (c * tx - s * ty, s * tx + c * ty);
-            let (dvx, dvy) = clamp_norm(tx - vx, ty - vy, lim.max_accel_mm_per_s2 * h);
-            vx += dvx;
-            vy += dvy;
-            let w_target = w.clamp(-lim.max_omega_rad_per_s, lim.max_omega_rad_per_s);
-            omega += (w_target - omega).clamp(-lim.max_alpha_rad_per_s2 * h, lim.max_alpha_rad_per_s2 * h);
+            if let Some((fwd, left, w)) = command {
+                let (mut tx, mut ty) = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
+                let (s, c) = (libm::sin(heading), libm::cos(heading));
+                (tx, ty) = (c * tx - s * ty, s * tx + c * ty);
+                let (dvx, dvy) = clamp_norm(tx - vx, ty - vy, lim.max_accel_mm_per_s2 * h);
+                vx += dvx;
+                vy += dvy;
+                let w_target = w.clamp(-lim.max_omega_rad_per_s, lim.max_omega_rad_per_s);
+                omega += (w_target - omega).clamp(-lim.max_alpha_rad_per_s2 * h, lim.max_alpha_rad_per_s2 * h);
+            }
             px += vx * h;
             py += vy * h;
             heading += omega * h;
