@@ -211,6 +211,18 @@ pub enum RecorderError {
         /// Which thread.
         thread: &'static str,
     },
+    /// The rerun viewer could not be reached or its stream not written.
+    #[error("rerun viewer ({target}): cannot {action}: {reason}; {hint}")]
+    Viewer {
+        /// Where the stream was going (`spawn`, `connect=URL`, `save=FILE`).
+        target: String,
+        /// What was being done.
+        action: String,
+        /// What rerun said.
+        reason: String,
+        /// What to do about it.
+        hint: String,
+    },
     /// Recover was asked to overwrite its own input.
     #[error("{path}: recover would overwrite its input; give a different output file")]
     SameFile {

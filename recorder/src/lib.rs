@@ -39,6 +39,7 @@ pub mod play;
 pub mod radio;
 pub mod sample;
 pub mod sim;
+pub mod viz;
 
 pub use error::RecorderError;
 /// Topic names, schemas and channel metadata of each message family.

@@ -106,6 +106,10 @@ pub trait LiveSink: Send {
     fn name(&self) -> &str;
     /// Takes the entry, or drops it and returns `false` when it has fallen behind; must not block.
     fn offer(&mut self, entry: &LogEntry) -> bool;
+    /// Called once the match has ended: waits for what the sink still holds, and says what went wrong.
+    fn finish(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// Knobs of the live loop.
@@ -258,6 +262,8 @@ pub struct LiveSummary {
     pub log_error: Option<String>,
     /// Entries each further sink dropped.
     pub sink_drops: BTreeMap<String, u64>,
+    /// Why a further sink (the viewer) stopped taking entries, by sink; play went on.
+    pub sink_errors: BTreeMap<String, String>,
     /// Radio packets written.
     pub radio_sent: u64,
     /// Radio packets not written: link down, write failed or queue full.
@@ -318,6 +324,9 @@ impl fmt::Display for LiveSummary {
         if let Some(e) = &self.log_error {
             writeln!(f, "  log error: {e}")?;
         }
+        for (sink, e) in &self.sink_errors {
+            writeln!(f, "  {sink} error: {e}")?;
+        }
         Ok(())
     }
 }
@@ -327,6 +336,7 @@ impl fmt::Display for LiveSummary {
 pub fn play_lockstep(
     setup: &LiveSetup,
     writer: LogWriter,
+    mut viewer: Option<&mut crate::viz::Viz>,
     stop: &AtomicBool,
     progress: &mut dyn FnMut(TimeNs),
 ) -> Result<LiveSummary, RecorderError> {
@@ -336,6 +346,7 @@ pub fn play_lockstep(
     let until = setup.duration.unwrap_or(TimeNs::from_secs(1_000_000));
     let rendered = setup.game.sim.frames.is_some();
     let (mut inputs, mut frames_by_camera) = (0u64, BTreeMap::<u8, u64>::new());
+    let mut viewer_error = None;
     let mut sink = |entry: LogEntry| {
         match &entry.message {
             // Detections of a rendered match are vision's output, not inputs.
@@ -349,6 +360,12 @@ pub fn play_lockstep(
             }
             Message::Referee(_) => inputs += 1,
             _ => {}
+        }
+        // The viewer is waited for (nothing is dropped in lockstep); once it fails it is let go.
+        if let Some(viz) = viewer.as_deref_mut().filter(|_| viewer_error.is_none())
+            && let Err(e) = viz.log(&entry)
+        {
+            viewer_error = Some(e.to_string());
         }
         writer.write(entry)
     };
@@ -380,6 +397,7 @@ pub fn play_lockstep(
         vision_errors: r.vision_errors,
         radio_errors: r.radio_errors,
         stopped: stop.load(Ordering::Relaxed),
+        sink_errors: viewer_error.map(|e| ("viewer".to_owned(), e)).into_iter().collect(),
         ..LiveSummary::default()
     })
 }
@@ -557,6 +575,7 @@ pub fn play_live(
     let sim_end = sim_thread.join().map_err(|_| RecorderError::LiveThread { thread: "sim" })?;
     let radio_errors = radio_thread.join().map_err(|_| RecorderError::LiveThread { thread: "radio" })?;
     let mut t = ticked;
+    let sink_errors = t.sinks.iter_mut().filter_map(|s| Some((s.name().to_owned(), s.finish()?))).collect();
     let log_dropped = t.writer.dropped();
     let (log_messages, log_rejected, log_error) = match t.writer.finish() {
         Ok(report) => (report.messages(), report.rejected, t.log_error),
@@ -590,6 +609,7 @@ pub fn play_live(
         log_rejected,
         log_error,
         sink_drops: t.sink_drops,
+        sink_errors,
         radio_sent: t.link.sent,
         radio_lost: t.link.lost + t.radio_queue_drops,
         radio_errors: t.link.errors + sim_end.radio_decode_errors,
