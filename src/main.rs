@@ -97,6 +97,28 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The colour calibration window: sample the camera image, draw label regions on the hue × value
+    /// plane per saturation slice, watch vision's live preview, save the calibration file.
+    Calibrate {
+        /// A PNG of a camera frame (e.g. from `wingers sim render`).
+        #[arg(long, required_unless_present = "log", conflicts_with = "log")]
+        image: Option<PathBuf>,
+        /// A log with camera frames (a rendered match).
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Which camera: of the log, or of the preset, that took the image.
+        #[arg(long, default_value_t = 0)]
+        camera: u8,
+        /// The log's frame at or after this log time (e.g. 1.2s).
+        #[arg(long, value_parser = parse_time, default_value = "0s")]
+        time: TimeNs,
+        /// The field preset whose camera took the image: small-2005, div-b or a .toml file (a log names its own).
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// The calibration file: edited if it exists, else started empty (or from the log's); Save writes it.
+        #[arg(long, default_value = "calibration.toml")]
+        calibration: PathBuf,
+    },
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq)]
@@ -992,6 +1014,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if let Some(e) = &summary.log_error {
                 bail!("the match was played but its log is incomplete: {e}");
             }
+        }
+        Command::Calibrate { image, log, camera, time, preset, calibration } => {
+            let options = calibrate::Options { image, log, camera_id: camera, time, preset, calibration };
+            calibrate::run_window(calibrate::open(&options)?)?;
         }
         Command::Check { logs, tolerances, set, write, bless, json } => {
             return check(&logs, &tolerances, &set, write, bless, json);
