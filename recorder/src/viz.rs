@@ -12,7 +12,7 @@
 //!
 //! | entity | from | archetype |
 //! |---|---|---|
-//! | `field/lines` | the preset (static) | LineStrips2D |
+//! | `field/lines` | the preset (static): lines, goals, defence areas, boundary | LineStrips2D |
 //! | `field/robots`, `field/headings`, `field/velocities`, `field/ball` | `/world` | Points2D, Arrows2D |
 //! | `field/paths` | `/commands` | LineStrips2D |
 //! | `field/detections/{camera}` | `/camera/N/detections` | Points2D |
@@ -35,9 +35,10 @@ use pipeline::{
     CameraFrame, Decision, DecisionNode, Detections, FieldGeometry, Message, PixelFormat, RadioPacket, RefereeUpdate,
     RobotCommands, SimTruth, Team, TimeNs, Timing, WorldState,
 };
+use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, StateTimelineView, Tabs,
-    TextDocumentView, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView,
+    StateTimelineView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::collections::BTreeMap;
@@ -340,7 +341,11 @@ impl Viz {
             Vertical::new(right).into(),
         ])
         .with_column_shares([3.0, 2.0]);
+        // The match gets the room: the blueprint and selection panels start collapsed.
         Blueprint::new(root)
+            .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+            .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+            .with_time_panel(TimePanel::new().with_timeline("match_time"))
             .send(&self.rec, BlueprintActivation { make_active: true, make_default: true })
             .map_err(|e| self.err("the blueprint", e))
     }
@@ -371,14 +376,7 @@ impl Viz {
             &rerun::LineStrips2D::new(strips)
                 .with_colors([rerun::Color::from_rgb(230, 230, 230)])
                 .with_radii([f.line_width_mm as f32 / 2.0]),
-        )?;
-        let green = rerun::Boxes2D::from_mins_and_sizes(
-            [p(-hl - b, -hw - b)],
-            [[(2.0 * (hl + b)) as f32, (2.0 * (hw + b)) as f32]],
         )
-        .with_colors([rerun::Color::from_rgb(24, 92, 40)])
-        .with_draw_order(-10.0);
-        self.send_static("field/carpet", &green)
     }
 
     /// Logs one entry at its times.
