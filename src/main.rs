@@ -97,6 +97,19 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Draw one HTML page over stored matches: score, possession, behaviours, vision and loop latency,
+    /// detections per camera, tracking error against the truth, radio rate and losses.
+    Report {
+        /// The logs (one section each, read in parallel).
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// The folder to write index.html and its SVG plots to (made if missing).
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Print what was written as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// The colour calibration window: sample the camera image, draw label regions on the hue × value
     /// plane per saturation slice, watch vision's live preview, save the calibration file.
     Calibrate {
@@ -1021,6 +1034,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Check { logs, tolerances, set, write, bless, json } => {
             return check(&logs, &tolerances, &set, write, bless, json);
+        }
+        Command::Report { logs, out, json } => {
+            let total_bytes: u64 = logs.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
+            let bar = progress(total_bytes, "reading");
+            let summary = analyzer::report(&logs, &out, &|bytes| bar.inc(bytes))?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                print!("{summary}");
+            }
         }
         Command::Sim(SimCommand::Render { preset, scenario, time, camera, seed, out }) => {
             use recorder::sim::{Preset, Renderer, SimConfig, Simulation};

@@ -68,4 +68,24 @@ pub enum AnalyzerError {
         /// What failed.
         reason: String,
     },
+    /// A log given to the report that cannot be read at all.
+    #[error("{path}: {reason}; {hint}")]
+    ReportInput {
+        /// The log, as given.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+        /// What to do.
+        hint: &'static str,
+    },
+    /// A plot of the report could not be drawn.
+    #[error("plot {plot} of {path}: {reason}")]
+    Plot {
+        /// The log.
+        path: String,
+        /// The plot.
+        plot: String,
+        /// What failed.
+        reason: String,
+    },
 }

@@ -7,6 +7,7 @@
 //! both report damage instead of stopping at it. [`check_log`] re-runs the
 //! pipeline over a match's recorded inputs and compares every output with the
 //! recorded one; [`bless_log`] plays a golden match again after an intended change.
+//! [`report`] draws one HTML page of plots over one or more logs.
 //!
 //! ```
 //! use pipeline::{Message, Tick, TimeNs};
@@ -38,6 +39,7 @@ mod diff;
 mod error;
 mod export;
 mod info;
+mod report;
 
 pub use bless::{BlessReport, bless_log, diff_logs};
 pub use check::{CheckOptions, CheckReport, check_log, check_logs, log_span_ns, parse_config_edit};
@@ -45,3 +47,4 @@ pub use diff::{Divergence, FieldDiff, Tolerances, TopicCheck, family_key, first_
 pub use error::AnalyzerError;
 pub use export::{ExportFormat, ExportOptions, ExportReport, export};
 pub use info::{LatencySummary, LogInfo, TopicInfo, log_info};
+pub use report::{ReportSummary, ReportedLog, report};
