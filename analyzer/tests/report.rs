@@ -192,3 +192,27 @@ fn a_path_that_is_no_log_fails_naming_it() {
     assert!(text.contains("is a folder"), "{text}");
     assert!(report(&[], dir.path(), &quiet).unwrap_err().to_string().contains("no log given"));
 }
+
+#[test]
+fn a_log_with_no_match_in_it_says_so_for_every_plot() {
+    use pipeline::{Tick, TimeNs};
+    use recorder::{LogEntry, LogMeta, LogWriter, WriterOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("ticks.mcap");
+    let writer = LogWriter::create(&log, &LogMeta::new("0.1.0", "test", 1), WriterOptions::default()).unwrap();
+    for tick_seq in 0..31 {
+        let now_ns = TimeNs::from_millis(100 * tick_seq as i64);
+        writer.write(LogEntry::at(now_ns, Message::Tick(Tick { tick_seq, now_ns }))).unwrap();
+    }
+    writer.finish().unwrap();
+
+    let summary = run(std::slice::from_ref(&log), &dir.path().join("out"));
+    let reported = &summary.logs[0];
+    assert!(reported.plots.is_empty(), "{:?}", reported.plots);
+    assert_eq!(reported.empty_plots.len(), 8, "{:?}", reported.empty_plots);
+    assert_eq!(reported.score, None);
+    let index = read(&summary.index_html);
+    assert_eq!(index.matches("<p class=\"empty\">No data: ").count(), 8, "{index}");
+    assert!(index.contains("no referee") && index.contains("<td class=\"n\">31</td>"), "{index}");
+    assert!(!index.contains("<img"));
+}

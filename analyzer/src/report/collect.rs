@@ -6,7 +6,8 @@
 
 use crate::AnalyzerError;
 use pipeline::{
-    Decision, DecisionNode, Detections, Message, Possession, RefereeCommand, SimTruth, Team, Timing, WorldState,
+    Decision, DecisionNode, Detections, GameState, Message, Possession, RefereeCommand, SimTruth, Team, Timing,
+    WorldState,
 };
 use recorder::{LogReader, ReadOptions, RecorderError, ScanEnd};
 use std::collections::{BTreeMap, VecDeque};
@@ -23,6 +24,8 @@ pub(crate) struct RefereePoint {
     pub yellow: u32,
     /// The command.
     pub command: RefereeCommand,
+    /// The phase of the match after it.
+    pub stage: GameState,
 }
 
 impl RefereePoint {
@@ -351,9 +354,13 @@ const TRUTH_KEPT_NS: i64 = 100_000_000;
 impl Accumulator {
     fn add(&mut self, data: &mut LogData, t_s: f64, latency_ms: f64, message: Message) {
         match message {
-            Message::Referee(r) => {
-                data.referee.push(RefereePoint { t_s, blue: r.score_blue, yellow: r.score_yellow, command: r.command })
-            }
+            Message::Referee(r) => data.referee.push(RefereePoint {
+                t_s,
+                blue: r.score_blue,
+                yellow: r.score_yellow,
+                command: r.command,
+                stage: r.stage,
+            }),
             Message::World(w) => {
                 data.possession.push((t_s, Holder::of(&w.possession)));
                 self.worlds.push_back((t_s, w));

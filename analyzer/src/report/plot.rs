@@ -201,6 +201,21 @@ fn score(data: &LogData) -> Result<PlotBody, AnalyzerError> {
             points.push((end_s, points.last().map_or(0.0, |p| p.1)));
             chart.draw_series(LineSeries::new(points, team_colour(team).stroke_width(width)))?;
         }
+        // A line where the phase changes (half time, second half, the end); the second half named.
+        let changes = data.referee.windows(2).filter(|w| w[0].stage != w[1].stage).map(|w| &w[1]);
+        for r in changes {
+            chart.draw_series(DashedLineSeries::new([(r.t_s, 0.0), (r.t_s, top)], 6, 4, GREY.stroke_width(1)))?;
+            if r.stage == pipeline::GameState::SecondHalf {
+                chart.draw_series([Text::new(
+                    " second half",
+                    (r.t_s, top),
+                    (FONT, LABEL).into_font().color(&GREY).pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Left,
+                        plotters::style::text_anchor::VPos::Top,
+                    )),
+                )])?;
+            }
+        }
         let goals = data.referee.iter().filter_map(|r| match r.command {
             pipeline::RefereeCommand::Goal(team) => Some((r, team)),
             _ => None,
@@ -250,7 +265,7 @@ fn possession(data: &LogData) -> Result<PlotBody, AnalyzerError> {
         let items: Vec<_> = labels.into_iter().zip(colours).collect();
         let area = legend(root, &items)?;
         let mut chart = ChartBuilder::on(&area)
-            .caption(format!("who has the ball, per {} of the world model's ticks", bin_text(bin)), (FONT, CAPTION))
+            .caption(format!("who has the ball (world model), share of ticks per {}", bin_text(bin)), (FONT, CAPTION))
             .margin(10)
             .x_label_area_size(38)
             .y_label_area_size(44)
