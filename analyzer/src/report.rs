@@ -32,7 +32,7 @@ pub struct ReportedLog {
     pub duration_s: f64,
     /// Messages read.
     pub messages: u64,
-    /// Whether the file was complete; a damaged one is reported as far as it reads.
+    /// Whether the whole file could be read; a damaged one is reported as far as it reads.
     pub complete: bool,
     /// Damage and anything left out, in words.
     pub warnings: Vec<String>,
@@ -128,7 +128,7 @@ pub fn report(
             score: data.score(),
             duration_s: data.duration_s(),
             messages: data.messages,
-            complete: data.complete && data.warnings.is_empty(),
+            complete: data.complete,
             warnings: data.warnings.clone(),
             plots: written,
             empty_plots: empty,

@@ -121,7 +121,7 @@ pub(crate) struct LogData {
     pub path: String,
     /// File size.
     pub file_bytes: u64,
-    /// Whether the file was complete (footer and summary).
+    /// Whether the whole file could be read: footer and summary present, no corrupt chunk.
     pub complete: bool,
     /// Damage and anything skipped, in words.
     pub warnings: Vec<String>,
@@ -270,9 +270,6 @@ pub(crate) fn collect(path: &Path, progress: &(dyn Fn(u64) + Sync)) -> Result<Lo
         data.command = extra("command");
         data.seed = Some(meta.seed);
     }
-    // The first message's time, from the scan, so times are known before the first message.
-    data.start_ns = index.blocks.iter().map(|b| b.start_ns).min().unwrap_or(0);
-
     let mut acc = Accumulator::default();
     let mut reported_bytes = 0u64;
     let mut decode_warnings = 0u64;
@@ -284,9 +281,11 @@ pub(crate) fn collect(path: &Path, progress: &(dyn Fn(u64) + Sync)) -> Result<Lo
             Err(e) => {
                 // The reader stops after an error it cannot read past; what was read stays.
                 data.warnings.push(format!("reading stopped: {e}"));
+                data.complete = false;
                 break;
             }
         };
+        // The reader gives messages in log-time order, so the first is the earliest.
         if first {
             data.start_ns = raw.log_time_ns;
             first = false;
@@ -320,6 +319,10 @@ pub(crate) fn collect(path: &Path, progress: &(dyn Fn(u64) + Sync)) -> Result<Lo
     acc.finish(&mut data);
 
     if let ScanEnd::Truncated { .. } | ScanEnd::MissingEndMagic = index.end {
+        data.complete = false;
+    }
+    // A corrupt chunk loses data as a cut tail does; an unknown topic or one message does not.
+    if reader.stats().blocks_corrupt > 0 {
         data.complete = false;
     }
     data.warnings.extend(reader.warnings().iter().map(RecorderError::to_string));

@@ -45,7 +45,7 @@ fn file_name(path: &str) -> String {
 }
 
 fn damaged(data: &LogData) -> bool {
-    !data.complete || !data.warnings.is_empty()
+    !data.complete
 }
 
 const STYLE: &str = r#"
@@ -94,7 +94,13 @@ fn summary(h: &mut String, sections: &[Section<'_>]) {
     for s in sections {
         let d = s.data;
         let score = d.score().map(|(b, y)| format!("{b} : {y}")).unwrap_or_else(|| "no referee".to_owned());
-        let state = if damaged(d) { "<b>damaged</b>: reported as far as it reads" } else { "complete" };
+        let state = if damaged(d) {
+            "<b>damaged</b>: reported as far as it reads"
+        } else if !d.warnings.is_empty() {
+            "complete, with warnings"
+        } else {
+            "complete"
+        };
         let _ = writeln!(
             h,
             "<tr><td><a href=\"#{}\">{}</a></td><td>{}</td><td>{score}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{state}</td></tr>",
@@ -114,11 +120,15 @@ fn section(h: &mut String, s: &Section<'_>) {
     let _ = writeln!(h, "<p>{}</p>", esc(&d.match_name()));
     if damaged(d) {
         h.push_str("<div class=\"damage\"><b>This log is damaged.</b> The plots and tables show what could be read");
-        let _ = write!(h, " (up to {} s).", num(d.duration_s(), 1));
+        let _ = write!(h, ": {} messages, to {} s.", d.messages, num(d.duration_s(), 1));
         h.push_str(" <code>wingers log recover IN OUT</code> rewrites it as a complete log.<ul>");
-        if !d.complete {
+        if d.warnings.is_empty() {
             h.push_str("<li>the file does not end with its footer and summary (a run that died, a full disk)</li>");
         }
+    } else if !d.warnings.is_empty() {
+        h.push_str("<div class=\"damage\"><b>Some of this log was left out</b> of the plots and tables:<ul>");
+    }
+    if damaged(d) || !d.warnings.is_empty() {
         for w in &d.warnings {
             let _ = write!(h, "<li>{}</li>", esc(w));
         }
