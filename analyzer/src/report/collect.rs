@@ -175,6 +175,8 @@ pub(crate) struct LogData {
     pub tracking: Vec<TrackError>,
     /// Every robot position error, millimetres (for the distribution).
     pub robot_errors_mm: Vec<f64>,
+    /// The same per team: blue, then yellow.
+    pub team_errors_mm: [Vec<f64>; 2],
     /// Every robot heading error, radians.
     pub heading_errors_rad: Vec<f64>,
     /// Robots of the truth that the world did not track, summed over matched ticks.
@@ -495,6 +497,7 @@ fn track_error(data: &mut LogData, t_s: f64, world: &WorldState, truth: &SimTrut
         let error_mm = (tracked.x_mm - true_robot.x_mm).hypot(tracked.y_mm - true_robot.y_mm);
         let heading = pipeline::geom::wrap_angle(tracked.heading_rad - true_robot.heading_rad).abs();
         data.robot_errors_mm.push(error_mm);
+        data.team_errors_mm[usize::from(true_robot.team == Team::Yellow)].push(error_mm);
         data.heading_errors_rad.push(heading);
         sum_mm += error_mm;
         matched += 1;

@@ -294,6 +294,19 @@ fn tracking_table(h: &mut String, d: &LogData) {
         num(quantile(&robots, 0.95), 1),
         num(rmse, 1)
     );
+    for (team, errors) in [pipeline::Team::Blue, pipeline::Team::Yellow].into_iter().zip(&d.team_errors_mm) {
+        let e = sorted(errors);
+        let rmse = mean(&e.iter().map(|x| x * x).collect::<Vec<_>>()).sqrt();
+        let _ = writeln!(
+            h,
+            "<tr><td>&nbsp;&nbsp;{} (mm)</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
+            esc(&d.team_label(team)),
+            e.len(),
+            num(quantile(&e, 0.5), 1),
+            num(quantile(&e, 0.95), 1),
+            num(rmse, 1)
+        );
+    }
     let _ = writeln!(
         h,
         "<tr><td>robot heading (°)</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">–</td></tr>",
