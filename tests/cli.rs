@@ -532,3 +532,32 @@ fn play_fast_records_a_lockstep_match_that_checks_identical() {
     let err = fails(&["play", "--radio", "serial:/dev/no-such-radio", "--out", log.to_str().unwrap()]);
     assert!(err.contains("/dev/no-such-radio") && err.contains("cannot open"), "{err}");
 }
+
+#[test]
+fn a_real_camera_needs_a_calibration_a_serial_radio_and_a_build_with_v4l() {
+    let e = fails(&["play", "--camera", "v4l:/dev/video0", "--radio", "serial:/dev/null"]);
+    assert!(e.contains("--calibration"), "{e}");
+    let e = fails(&["play", "--camera", "usb0"]);
+    assert!(e.contains("v4l:/dev/videoN"), "{e}");
+    let e = fails(&["play", "--camera", "v4l:/dev/video0", "--fast"]);
+    assert!(e.contains("real time"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    let calibration = dir.path().join("colours.toml");
+    let preset = recorder::sim::Preset::load("small-2005").unwrap();
+    recorder::calibration::save(&recorder::play::match_calibration(&preset, 1), &calibration).unwrap();
+    let out = dir.path().join("never.mcap");
+    let e = fails(&[
+        "play",
+        "--camera",
+        "v4l:/dev/wingers-no-such-camera",
+        "--radio",
+        "serial:/dev/null",
+        "--calibration",
+        calibration.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // Built with v4l the device is missing; built without, the build is: either way it says what to do.
+    assert!(e.contains("--features v4l") || e.contains("wingers-no-such-camera"), "{e}");
+    assert!(!out.exists(), "no log for a match that never started");
+}

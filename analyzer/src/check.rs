@@ -203,7 +203,8 @@ pub(crate) fn recorded(path: &str, meta: Option<&LogMeta>) -> Result<Result<Reco
         return Ok(Err(format!("not a match of our pipeline: its metadata has no pipeline_config{made_by}")));
     }
     let rendered = match meta.extra.get("vision").map(String::as_str) {
-        Some("rendered") => true,
+        // Frames in, vision on them: simulated renders or real cameras alike.
+        Some("rendered") | Some("cameras") => true,
         Some("detections") => false,
         other => {
             return Err(AnalyzerError::Metadata {

@@ -211,6 +211,18 @@ pub enum RecorderError {
         /// Which thread.
         thread: &'static str,
     },
+    /// A camera could not be opened or read.
+    #[error("camera {camera}: cannot {action}: {reason}; {hint}")]
+    Camera {
+        /// The camera (`v4l:/dev/video0`).
+        camera: String,
+        /// What was being done.
+        action: String,
+        /// What the driver or the build said.
+        reason: String,
+        /// What to do about it.
+        hint: String,
+    },
     /// The rerun viewer could not be reached or its stream not written.
     #[error("rerun viewer ({target}): cannot {action}: {reason}; {hint}")]
     Viewer {

@@ -31,6 +31,7 @@
 
 pub mod bench;
 pub mod calibration;
+pub mod camera;
 mod error;
 pub mod live;
 mod log;

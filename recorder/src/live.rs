@@ -22,13 +22,16 @@
 //! newest input was when the tick began, the tick itself, the radio write,
 //! and drop counters; never compared by check.
 
+use crate::camera::FrameSource;
 use crate::play::{Match, MatchSetup, match_calibration, match_vision};
 use crate::radio::{Delivery, LinkCounts, RadioLink, RadioTarget, SerialRadio};
 use crate::sim::{LightScenario, Simulation, TeamControl};
 use crate::{LogEntry, LogMeta, LogWriter, RecorderError};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use pipeline::vision::ColourCalibration;
-use pipeline::{DropCount, Message, Pipeline, StageLatency, Team, Tick, TimeNs, Timing};
+use pipeline::{
+    DropCount, GameState, Message, Pipeline, RefereeCommand, RefereeUpdate, StageLatency, Team, Tick, TimeNs, Timing,
+};
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU32, AtomicU64, Ordering};
@@ -46,13 +49,16 @@ pub struct LiveSetup {
     pub radio: RadioTarget,
     /// For rendered frames, the colour calibration vision starts from.
     pub calibration: Option<ColourCalibration>,
+    /// Real cameras by name (`v4l:/dev/video0`), camera 0 first, for the metadata; their sources go in
+    /// [`LiveOptions::cameras`].
+    pub cameras: Vec<String>,
 }
 
 impl LiveSetup {
     /// A live match of `game`; for rendered frames the calibration is voted from the simulator's truth, once.
     pub fn new(game: MatchSetup, duration: Option<TimeNs>, radio: RadioTarget) -> LiveSetup {
         let calibration = game.sim.frames.is_some().then(|| match_calibration(&game.sim.preset, game.sim.seed));
-        LiveSetup { game, duration, radio, calibration }
+        LiveSetup { game, duration, radio, calibration, cameras: Vec::new() }
     }
 
     /// `base` with everything `wingers check` needs to re-run the log and `check --bless` to play it again
@@ -68,9 +74,22 @@ impl LiveSetup {
         };
         let rendered = game.sim.frames.is_some();
         let extra = &mut base.extra;
-        extra.insert("blue".into(), control(game.sim.blue));
-        extra.insert("yellow".into(), control(game.sim.yellow));
-        extra.insert("vision".into(), if rendered { "rendered" } else { "detections" }.into());
+        if self.cameras.is_empty() {
+            extra.insert("blue".into(), control(game.sim.blue));
+            extra.insert("yellow".into(), control(game.sim.yellow));
+            extra.insert("vision".into(), if rendered { "rendered" } else { "detections" }.into());
+        } else {
+            // Real cameras and real robots: there is no simulated match to play again (check re-runs it,
+            // bless cannot).
+            let (ours, theirs) = match our_team {
+                Team::Blue => ("blue", "yellow"),
+                Team::Yellow => ("yellow", "blue"),
+            };
+            extra.insert(ours.into(), "wingers".into());
+            extra.insert(theirs.into(), "real".into());
+            extra.insert("vision".into(), "cameras".into());
+            extra.insert("cameras".into(), self.cameras.join(" "));
+        }
         extra.insert("scenario".into(), game.sim.frames.unwrap_or(LightScenario::Uniform).name().into());
         extra.insert("stability".into(), game.sim.stability.to_string());
         extra.insert("truth_per_frame".into(), game.sim.truth_per_frame.to_string());
@@ -129,6 +148,11 @@ pub struct LiveOptions {
     pub reopen_interval: Duration,
     /// Further sinks beside the log.
     pub sinks: Vec<Box<dyn LiveSink>>,
+    /// Real cameras, camera 0 first: when given, they are the source instead of the simulator (the robots
+    /// are real too, so the radio must be a serial port, and vision needs the setup's calibration).
+    pub cameras: Vec<Box<dyn FrameSource>>,
+    /// With real cameras and no referee: the command the match starts with (`None`: halted, robots still).
+    pub start_command: Option<RefereeCommand>,
 }
 
 impl Default for LiveOptions {
@@ -141,6 +165,8 @@ impl Default for LiveOptions {
             status_interval: Duration::from_millis(250),
             reopen_interval: Duration::from_millis(500),
             sinks: Vec::new(),
+            cameras: Vec::new(),
+            start_command: None,
         }
     }
 }
@@ -276,6 +302,10 @@ pub struct LiveSummary {
     pub radio_error_messages: Vec<String>,
     /// Frames our vision could not use.
     pub vision_errors: u64,
+    /// Real cameras: failed opens and reads (each camera is reopened and play goes on).
+    pub camera_errors: u64,
+    /// The first camera errors.
+    pub camera_error_messages: Vec<String>,
     /// Whether the match was ended early (Ctrl-C).
     pub stopped: bool,
 }
@@ -323,6 +353,12 @@ impl fmt::Display for LiveSummary {
         }
         if let Some(e) = &self.log_error {
             writeln!(f, "  log error: {e}")?;
+        }
+        if self.camera_errors > 0 {
+            writeln!(f, "  camera errors: {}", self.camera_errors)?;
+        }
+        for e in &self.camera_error_messages {
+            writeln!(f, "  camera error: {e}")?;
         }
         for (sink, e) in &self.sink_errors {
             writeln!(f, "  {sink} error: {e}")?;
@@ -432,6 +468,8 @@ struct Shared {
     score_blue: AtomicU32,
     score_yellow: AtomicU32,
     input_drops: AtomicU64,
+    camera_errors: AtomicU64,
+    camera_error_messages: Mutex<Vec<String>>,
     board: Mutex<Board>,
 }
 
@@ -462,6 +500,20 @@ pub fn play_live(
 ) -> Result<LiveSummary, RecorderError> {
     let game = &setup.game;
     let our_team = game.our_team.ok_or_else(no_team)?;
+    let real = !options.cameras.is_empty();
+    if real && matches!(setup.radio, RadioTarget::Sim) {
+        return Err(RecorderError::Config {
+            path: "live match".into(),
+            reason: "real cameras see real robots: give their radio with --radio serial:PATH[@BAUD]".into(),
+        });
+    }
+    if real && setup.calibration.is_none() {
+        return Err(RecorderError::Config {
+            path: "live match".into(),
+            reason: "real cameras need a colour calibration: give --calibration FILE (made with `wingers calibrate`)"
+                .into(),
+        });
+    }
     let pipeline = match &setup.calibration {
         Some(calibration) => Pipeline::with_vision(game.pipeline.clone(), match_vision(&game.sim.preset, calibration)?),
         None if game.sim.frames.is_some() => {
@@ -494,10 +546,19 @@ pub fn play_live(
 
     let sim_thread = {
         let (shared, stop) = (Arc::clone(&shared), Arc::clone(&options.stop));
-        std::thread::Builder::new()
-            .name("sim".into())
-            .spawn(move || run_sim(sim, our_team, until, sim_radio, input_tx, &shared, &stop, epoch))
-            .map_err(spawn_error)?
+        if real {
+            let cameras = options.cameras;
+            let (reopen, start) = (options.reopen_interval, options.start_command);
+            std::thread::Builder::new()
+                .name("cameras".into())
+                .spawn(move || run_cameras(cameras, start, until, reopen, input_tx, &shared, &stop, epoch))
+                .map_err(spawn_error)?
+        } else {
+            std::thread::Builder::new()
+                .name("sim".into())
+                .spawn(move || run_sim(sim, our_team, until, sim_radio, input_tx, &shared, &stop, epoch))
+                .map_err(spawn_error)?
+        }
     };
     let radio_thread = std::thread::Builder::new()
         .name("radio".into())
@@ -526,6 +587,7 @@ pub fn play_live(
         vision_errors: 0,
         radio_queue_drops: 0,
         link: LinkCounts::default(),
+        wall_clock: real,
     };
     let tick_thread = {
         let lead = options.tick_lead;
@@ -616,6 +678,8 @@ pub fn play_live(
         radio_reconnects: t.link.reconnects,
         radio_error_messages: radio_errors,
         vision_errors: t.vision_errors,
+        camera_errors: shared.camera_errors.load(Ordering::Relaxed),
+        camera_error_messages: shared.camera_error_messages.lock().map(|m| m.clone()).unwrap_or_default(),
         stopped: options.stop.load(Ordering::Relaxed),
     })
 }
@@ -709,6 +773,97 @@ fn sim_end(sim: &Simulation, radio_decode_errors: u64) -> SimEnd {
     }
 }
 
+/// How long a camera read waits before the loop looks at the clock and the stop flag again.
+const CAMERA_POLL: Duration = Duration::from_millis(100);
+
+/// The camera threads, one per camera, until `until` of wall time or `stop`; each frame is stamped with the
+/// time the driver captured it and handed over as it arrives. A camera that fails is reopened every `reopen`
+/// while the others go on.
+#[allow(clippy::too_many_arguments)]
+fn run_cameras(
+    cameras: Vec<Box<dyn FrameSource>>,
+    start: Option<RefereeCommand>,
+    until: TimeNs,
+    reopen: Duration,
+    inputs: Sender<Arrival>,
+    shared: &Shared,
+    stop: &AtomicBool,
+    epoch: Instant,
+) -> SimEnd {
+    let since_start = |at: Instant| TimeNs(at.duration_since(epoch).as_nanos() as i64);
+    if let Some(command) = start {
+        let update = RefereeUpdate {
+            command_seq: 0,
+            command,
+            stage: GameState::FirstHalf,
+            stage_remaining_ns: until,
+            score_blue: 0,
+            score_yellow: 0,
+            designated_position: None,
+        };
+        let at = Instant::now();
+        let _ = inputs.send(Arrival { entry: LogEntry::at(since_start(at), Message::Referee(update)), at });
+    }
+    let over = || stop.load(Ordering::Relaxed) || since_start(Instant::now()) >= until;
+    let note = |e: RecorderError| {
+        shared.camera_errors.fetch_add(1, Ordering::Relaxed);
+        if let Ok(mut m) = shared.camera_error_messages.lock()
+            && m.len() < 8
+        {
+            m.push(e.to_string());
+        }
+    };
+    std::thread::scope(|scope| {
+        for (camera_id, mut source) in cameras.into_iter().enumerate() {
+            let inputs = inputs.clone();
+            let camera_id = camera_id as u8;
+            scope.spawn(move || {
+                let mut open = true;
+                while !over() {
+                    if !open {
+                        std::thread::sleep(reopen);
+                        match source.open() {
+                            Ok(()) => open = true,
+                            Err(e) => note(e),
+                        }
+                        continue;
+                    }
+                    match source.next_frame(CAMERA_POLL) {
+                        Ok(Some(mut captured)) => {
+                            let at = Instant::now();
+                            let receive_ns = since_start(at);
+                            let age = TimeNs(captured.age.as_nanos() as i64);
+                            captured.frame.camera_id = camera_id;
+                            // The log holds no time before the start (MCAP times are unsigned).
+                            captured.frame.capture_ns = (receive_ns - age).max(TimeNs::ZERO);
+                            let entry = LogEntry {
+                                receive_ns,
+                                capture_ns: captured.frame.capture_ns,
+                                message: Message::CameraFrame(captured.frame),
+                            };
+                            match inputs.try_send(Arrival { entry, at }) {
+                                Ok(()) => {}
+                                Err(TrySendError::Full(_)) => {
+                                    shared.input_drops.fetch_add(1, Ordering::Relaxed);
+                                }
+                                Err(TrySendError::Disconnected(_)) => return,
+                            }
+                        }
+                        // A stalled camera: the world model marks it stale; frames resume when it does.
+                        Ok(None) => {}
+                        Err(e) => {
+                            note(e);
+                            open = false;
+                        }
+                    }
+                }
+            });
+        }
+        drop(inputs);
+    });
+    SimEnd { match_time: since_start(Instant::now()).min(until), score_blue: 0, score_yellow: 0, radio_decode_errors: 0 }
+}
+
 /// The radio thread: writes each packet and reports when; returns the link's first errors.
 fn run_radio(mut link: Box<dyn RadioLink>, jobs: Receiver<RadioJob>, reports: Sender<RadioReport>) -> Vec<String> {
     for job in jobs {
@@ -748,6 +903,8 @@ struct Ticker {
     vision_errors: u64,
     radio_queue_drops: u64,
     link: LinkCounts,
+    /// Real cameras: `now` is the wall clock since the start, not the simulator's.
+    wall_clock: bool,
 }
 
 impl Ticker {
@@ -775,7 +932,11 @@ impl Ticker {
             k += 1;
             let tick_start = Instant::now();
             self.take_reports(&reports, false);
-            let clock = TimeNs(self.shared.sim_clock_ns.load(Ordering::Acquire));
+            let clock = if self.wall_clock {
+                TimeNs(self.epoch.elapsed().as_nanos() as i64)
+            } else {
+                TimeNs(self.shared.sim_clock_ns.load(Ordering::Acquire))
+            };
             let (due_now, ended) = self.due(&inputs, clock);
             if ended {
                 // The rest of what the simulator sent is fed too, without a tick, as check will feed it.
