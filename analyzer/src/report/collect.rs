@@ -505,3 +505,75 @@ fn track_error(data: &mut LogData, t_s: f64, world: &WorldState, truth: &SimTrut
     let ball_mm = world.ball.as_ref().map(|b| (b.x_mm - truth.ball.x_mm).hypot(b.y_mm - truth.ball.y_mm));
     data.tracking.push(TrackError { t_s, robot_mean_mm: (matched > 0).then(|| sum_mm / f64::from(matched)), ball_mm });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pipeline::{BallTruth, RobotState, RobotTruth, TimeNs};
+
+    fn world(now_ms: i64, x_mm: f64) -> Message {
+        Message::World(WorldState {
+            now_ns: TimeNs::from_millis(now_ms),
+            robots: vec![RobotState {
+                team: Team::Blue,
+                robot_id: 1,
+                x_mm,
+                y_mm: 0.0,
+                heading_rad: 0.0,
+                vx_mm_per_s: 0.0,
+                vy_mm_per_s: 0.0,
+                omega_rad_per_s: 0.0,
+                position_sigma_mm: 1.0,
+                heading_sigma_rad: 0.01,
+                age_ns: TimeNs::ZERO,
+                seen_by_cameras: vec![0],
+            }],
+            ball: None,
+            possession: Possession::Free,
+            stale_camera_ids: vec![],
+        })
+    }
+
+    fn truth(sim_ms: i64, x_mm: f64, vx_mm_per_s: f64) -> Message {
+        Message::SimTruth(SimTruth {
+            sim_ns: TimeNs::from_millis(sim_ms),
+            robots: vec![RobotTruth {
+                team: Team::Blue,
+                robot_id: 1,
+                x_mm,
+                y_mm: 0.0,
+                heading_rad: 0.0,
+                vx_mm_per_s,
+                vy_mm_per_s: 0.0,
+                omega_rad_per_s: 0.0,
+                visible_to_cameras: vec![0],
+            }],
+            ball: BallTruth {
+                x_mm: 0.0,
+                y_mm: 0.0,
+                z_mm: 21.5,
+                vx_mm_per_s: 0.0,
+                vy_mm_per_s: 0.0,
+                visible_to_cameras: vec![],
+            },
+        })
+    }
+
+    /// Live play ticks 3 ms before the simulator's truth: a world is compared with the
+    /// nearest truth moved to its tick, so it waits for a truth after its tick before choosing.
+    #[test]
+    fn a_world_is_compared_with_the_nearest_truth_at_its_tick() {
+        let mut data = LogData::default();
+        let mut acc = Accumulator::default();
+        acc.add(&mut data, 0.0, 0.0, truth(0, 0.0, 0.0));
+        acc.add(&mut data, 0.018, 0.0, world(18, 18.0));
+        acc.add(&mut data, 0.020, 0.0, truth(20, 20.0, 1000.0));
+        // Too far from any truth (30 ms), so not compared.
+        acc.add(&mut data, 0.050, 0.0, world(50, 70.0));
+        acc.finish(&mut data);
+        assert_eq!(data.tracking.len(), 1);
+        assert_eq!(data.robot_errors_mm.len(), 1);
+        assert!(data.robot_errors_mm[0].abs() < 1e-9, "paired with the truth at 20 ms: {:?}", data.robot_errors_mm);
+        assert_eq!(data.tracking[0].t_s, 0.018);
+    }
+}

@@ -689,3 +689,28 @@ fn radio(data: &LogData) -> Result<PlotBody, AnalyzerError> {
     })?;
     Ok(PlotBody::Svg(svg))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bins_are_round_and_fit_the_log() {
+        assert_eq!(bin_s(33.0), 1.0);
+        assert_eq!(bin_s(605.0), 5.0, "at most 300 bins, rounded up to 5 s");
+        assert_eq!(bin_s(12.0), 0.5, "at least 30 bins for a short log");
+        assert_eq!(bin_s(1.5), 0.05);
+        assert_eq!(bin_text(0.05), "50 ms");
+        assert_eq!(bin_text(5.0), "5 s");
+    }
+
+    #[test]
+    fn axis_numbers_drop_trailing_zeros() {
+        assert_eq!(tidy(&10.0), "10");
+        assert_eq!(tidy(&0.25), "0.25");
+        assert_eq!(tidy(&34.2), "34.2");
+        assert_eq!(tidy(&0.004), "0.004");
+        assert_eq!(tidy(&-0.0), "0");
+        assert_eq!(tidy(&0.0), "0");
+    }
+}
