@@ -390,17 +390,18 @@ impl CalibrateApp {
         let avail = ui.available_size();
         let f = self.session.frame();
         let aspect = f.width_px as f32 / f.height_px as f32;
-        // Image and preview side by side on top, the plane below.
+        // Image and preview side by side on top, the plane and the slice strip below.
         let image_w = ((avail.x - 12.0) / 2.0).max(100.0);
-        let image_h = (image_w / aspect).min(avail.y * 0.55).max(60.0);
+        let image_h = (image_w / aspect).min(avail.y * 0.5).max(60.0);
         let image_w = image_h * aspect;
         ui.horizontal(|ui| {
             self.image_view(ui, Vec2::new(image_w, image_h));
             self.preview_view(ui, Vec2::new(image_w, image_h));
         });
         ui.separator();
-        ui.horizontal(|ui| {
-            let side = (ui.available_height() - 24.0).min(ui.available_width() - 260.0).max(128.0);
+        let below = ui.available_size();
+        let side = (below.y - 30.0).min(below.x - 200.0).max(128.0);
+        ui.horizontal_top(|ui| {
             ui.vertical(|ui| {
                 ui.label(format!(
                     "hue 0-360° left to right × value bottom to top, saturation slice {} of {} (wheel: slices)",
@@ -409,7 +410,7 @@ impl CalibrateApp {
                 ));
                 self.plane_view(ui, side);
             });
-            ui.vertical(|ui| self.slice_strip(ui));
+            ui.vertical(|ui| self.slice_strip(ui, side));
         });
     }
 
@@ -760,10 +761,10 @@ impl CalibrateApp {
         }
     }
 
-    fn slice_strip(&mut self, ui: &mut egui::Ui) {
+    fn slice_strip(&mut self, ui: &mut egui::Ui, height: f32) {
         ui.label("slices (click one)");
         // Small maps of every slice, most saturated on top, with their sample counts.
-        let thumb = ((ui.available_height() - 20.0) / f32::from(SAT_SLICES) - 3.0).clamp(12.0, 40.0);
+        let thumb = (height / f32::from(SAT_SLICES) - ui.spacing().item_spacing.y).clamp(10.0, 40.0);
         let mut per_slice = [0usize; SAT_SLICES as usize];
         for s in self.session.samples() {
             per_slice[usize::from(s.cell.sat)] += 1;

@@ -6,13 +6,14 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum CalibrateError {
     /// A file could not be read or written.
-    #[error("{path}: cannot {action}: {source}")]
+    #[error("{path}: cannot {action}")]
     Io {
         /// The file.
         path: String,
         /// What was being done (read, write).
         action: &'static str,
         /// The operating system's reason.
+        #[source]
         source: std::io::Error,
     },
     /// An image file is not a PNG this tool reads.

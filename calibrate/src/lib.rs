@@ -23,7 +23,7 @@
 //! let source = FrameSource { description: "orange".into(), preset };
 //! let mut session = Session::new(frame, source, Session::empty_calibration(), None).unwrap();
 //! session.set_active_label_by_name("orange").unwrap();
-//! assert_eq!(session.sample(2.0, 2.0, 1.0), 9);
+//! assert_eq!(session.sample(2.0, 2.0, 1.0), 4); // the four pixels round the point
 //! session.region_from_samples(1).unwrap();
 //! assert_eq!(session.preview().pixels_per_label[1], 16); // every pixel is orange now
 //! assert!(session.undo());

@@ -76,7 +76,7 @@ impl TableTiming {
 #[derive(Debug, Clone)]
 pub struct Preview {
     /// The image segmented through the drawn table: each pixel painted its
-    /// label's display colour, unlabelled pixels a dark grey of themselves.
+    /// label's display colour, unlabelled pixels grey at half their brightness.
     /// RGB, the image's size.
     pub segmented_rgb: Vec<u8>,
     /// Pixels per label id (index = id; 0 is unlabelled).
@@ -317,27 +317,58 @@ impl Session {
 
     // ---- samples ----
 
-    /// Samples the pixels within `radius_px` of (`x_px`, `y_px`) of the image;
-    /// returns how many were added. The shown slice moves to the one most of
-    /// them fall in, so they appear on the plane at once.
+    /// Samples around a click at (`x_px`, `y_px`) of the image and returns
+    /// how many pixels were added. A click is forgiving, as a marker is only
+    /// a few pixels wide: the most colourful pixel (largest max − min of its
+    /// channels) within `radius_px` stands for the colour meant, and the
+    /// pixels within the radius whose cell is near its cell (hue within 4
+    /// bins, saturation within 3 slices, value within 12 bins) are sampled,
+    /// so an edge of carpet or robot top inside the radius is left out. The
+    /// shown slice moves to the one most of them fall in, so they appear on
+    /// the plane at once.
     pub fn sample(&mut self, x_px: f64, y_px: f64, radius_px: f64) -> usize {
         let (w, h) = (i64::from(self.frame.width_px), i64::from(self.frame.height_px));
         let r = radius_px.max(0.0);
-        let mut added = Vec::new();
+        let mut disc = Vec::new();
         for y in (y_px - r).floor() as i64..=(y_px + r).floor() as i64 {
             for x in (x_px - r).floor() as i64..=(x_px + r).floor() as i64 {
                 if x < 0 || y < 0 || x >= w || y >= h {
                     continue;
                 }
-                if (x as f64 + 0.5 - x_px).hypot(y as f64 + 0.5 - y_px) > r + 0.5 {
-                    continue;
+                let d = (x as f64 + 0.5 - x_px).hypot(y as f64 + 0.5 - y_px);
+                if d <= r + 0.5 {
+                    disc.push(((y * w + x) as usize, x as u32, y as u32, d));
                 }
-                let i = (y * w + x) as usize;
-                let rgb = [self.frame.data[3 * i], self.frame.data[3 * i + 1], self.frame.data[3 * i + 2]];
-                let s = Sample { x_px: x as u32, y_px: y as u32, rgb, cell: self.cells_of_pixels[i] };
-                if !self.samples.contains(&s) {
-                    added.push(s);
-                }
+            }
+        }
+        let chroma = |i: usize| {
+            let p = &self.frame.data[3 * i..3 * i + 3];
+            p.iter().max().copied().unwrap_or(0) - p.iter().min().copied().unwrap_or(0)
+        };
+        let Some(reference) = disc
+            .iter()
+            .max_by(|a, b| chroma(a.0).cmp(&chroma(b.0)).then(b.3.total_cmp(&a.3)))
+            .map(|d| self.cells_of_pixels[d.0])
+        else {
+            self.status = format!("({x_px:.0}, {y_px:.0}) is outside the image");
+            return 0;
+        };
+        let near = |c: HsvCell| {
+            let dh = (i32::from(c.hue) - i32::from(reference.hue)).rem_euclid(i32::from(HUE_BINS));
+            dh.min(i32::from(HUE_BINS) - dh) <= 4
+                && (i32::from(c.sat) - i32::from(reference.sat)).abs() <= 3
+                && (i32::from(c.value) - i32::from(reference.value)).abs() <= 12
+        };
+        let mut added = Vec::new();
+        for &(i, x, y, _) in &disc {
+            let cell = self.cells_of_pixels[i];
+            if !near(cell) {
+                continue;
+            }
+            let rgb = [self.frame.data[3 * i], self.frame.data[3 * i + 1], self.frame.data[3 * i + 2]];
+            let s = Sample { x_px: x, y_px: y, rgb, cell };
+            if !self.samples.contains(&s) && !added.contains(&s) {
+                added.push(s);
             }
         }
         if !added.is_empty() {
@@ -686,7 +717,7 @@ impl Session {
             match usize::from(id).checked_sub(1).and_then(|i| display.get(i)) {
                 Some(c) => out.extend_from_slice(c),
                 None => {
-                    let grey = ((u16::from(p[0]) + u16::from(p[1]) + u16::from(p[2])) / 9) as u8;
+                    let grey = ((u16::from(p[0]) + u16::from(p[1]) + u16::from(p[2])) / 6) as u8;
                     out.extend_from_slice(&[grey, grey, grey]);
                 }
             }
@@ -733,6 +764,22 @@ impl Session {
             balls_px,
             vision_ms: started.elapsed().as_secs_f64() * 1e3,
         }
+    }
+}
+
+impl std::fmt::Debug for Session {
+    // A summary: the frame's pixels and the table's cells say nothing read as text.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Session")
+            .field("source", &self.source.description)
+            .field("size_px", &(self.frame.width_px, self.frame.height_px))
+            .field("path", &self.path)
+            .field("regions", &self.calibration.regions.len())
+            .field("cells", &self.calibration.cells.len())
+            .field("samples", &self.samples.len())
+            .field("slice", &self.slice)
+            .field("unsaved", &self.unsaved)
+            .finish_non_exhaustive()
     }
 }
 
@@ -788,6 +835,75 @@ fn hue_arc(hues: &[u8]) -> [u8; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn session() -> Session {
+        let frame = CameraFrame {
+            camera_id: 0,
+            frame_seq: 0,
+            capture_ns: pipeline::TimeNs(0),
+            width_px: 2,
+            height_px: 2,
+            pixel_format: PixelFormat::Rgb8,
+            data: [250u8, 70, 170].repeat(4),
+        };
+        let source = FrameSource { description: "pink".into(), preset: Preset::load("small-2005").unwrap() };
+        Session::new(frame, source, Session::empty_calibration(), None).unwrap()
+    }
+
+    #[test]
+    fn regions_move_round_the_hue_circle_and_stop_at_the_value_edge() {
+        let mut s = session();
+        s.set_active_label_by_name("pink").unwrap();
+        s.set_slice(10);
+        let i = s.draw_region((60, 50), (63, 60)).unwrap();
+        s.move_region(i, 3, 10, 9).unwrap();
+        let r = &s.calibration().regions[i];
+        assert_eq!((r.hue, r.value, r.sat), ([63, 2], [53, 63], [15, 15]), "size kept at the edges");
+        s.resize_region(i, RegionEdge::HueHigh, 100).unwrap();
+        let r = &s.calibration().regions[i];
+        assert_eq!((i32::from(r.hue[1]) - i32::from(r.hue[0])).rem_euclid(64), 63, "at most the whole circle");
+        s.resize_region(i, RegionEdge::ValueLow, 100).unwrap();
+        assert_eq!(s.calibration().regions[i].value, [63, 63], "a side never passes the other");
+        s.resize_region(i, RegionEdge::SatLow, -3).unwrap();
+        assert_eq!(s.calibration().regions[i].sat, [12, 15]);
+        for _ in 0..5 {
+            assert!(s.undo());
+        }
+        assert!(s.calibration().regions.is_empty());
+        assert!(!s.undo());
+        assert!(s.redo());
+        assert_eq!(s.calibration().regions[0].hue, [60, 63]);
+    }
+
+    #[test]
+    fn a_stroke_is_one_undo_step_and_the_eraser_wins_over_a_region() {
+        let mut s = session();
+        s.set_active_label_by_name("pink").unwrap();
+        let i = s.draw_region((50, 20), (60, 40)).unwrap();
+        let pink = s.table().label_id("pink").unwrap();
+        s.begin_stroke();
+        for h in 52..56 {
+            s.brush(h, 30, 0, true).unwrap();
+        }
+        s.end_stroke();
+        assert_eq!(s.label_at(53, 30), 0);
+        assert_eq!(s.label_at(57, 30), pink);
+        // Moving the region keeps the erased cells erased.
+        s.move_region(i, 1, 0, 0).unwrap();
+        assert_eq!(s.label_at(53, 30), 0);
+        s.undo();
+        s.undo();
+        assert_eq!(s.label_at(53, 30), pink, "the whole stroke came back at once");
+    }
+
+    #[test]
+    fn saving_without_a_file_or_regions_from_no_samples_say_what_to_do() {
+        let mut s = session();
+        assert!(s.save(None).unwrap_err().to_string().contains("--calibration"));
+        assert!(s.region_from_samples(1).unwrap_err().to_string().contains("click the colour"));
+        assert!(s.set_active_label_by_name("mauve").unwrap_err().to_string().contains("pink"));
+        assert!(s.move_region(3, 1, 0, 0).unwrap_err().to_string().contains("no region 3"));
+    }
 
     #[test]
     fn the_hue_arc_takes_the_short_way_round() {

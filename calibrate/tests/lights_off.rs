@@ -40,3 +40,29 @@ fn a_lights_off_frame_calibrated_from_scratch_finds_every_robot() {
     assert_eq!(found.len(), expected.len(), "no false robots: {found:?}");
     assert_eq!(preview.detections.as_ref().unwrap().balls.len(), 1, "the ball");
 }
+
+/// Regression: clicks a pixel or so off a marker's centre took in carpet and
+/// robot-top pixels at its rim, and the region made of them covered half the
+/// hue circle, so the carpet came out orange and no robot was found.
+#[test]
+fn clicks_a_pixel_off_the_marker_centres_still_calibrate() {
+    let (mut session, preset, truth) = common::empty_session();
+    let spots = common::spots(&preset, &truth);
+    let expected = common::robots_in_view(&preset, &truth);
+    let off = |v: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        v.iter()
+            .enumerate()
+            .map(|(i, p)| if i % 2 == 0 { (p.0 + 1.2, p.1 - 0.8) } else { (p.0 - 0.9, p.1 + 1.1) })
+            .collect()
+    };
+    calibrate_by_clicking(&mut session, "blue", &off(&spots.blue), 1.5, 1);
+    calibrate_by_clicking(&mut session, "pink", &off(&spots.pink), 1.5, 1);
+    calibrate_by_clicking(&mut session, "green", &off(&spots.green), 1.5, 1);
+    calibrate_by_clicking(&mut session, "orange", &off(&spots.orange), 1.5, 1);
+    for r in &session.calibration().regions {
+        let hue_span = (i32::from(r.hue[1]) - i32::from(r.hue[0])).rem_euclid(64);
+        assert!(hue_span <= 12, "{r:?} spans {hue_span} hue bins");
+    }
+    let found = &session.preview().detections.as_ref().unwrap().robots;
+    assert_eq!(found.len(), expected.len(), "{found:?}");
+}
