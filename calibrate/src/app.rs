@@ -145,6 +145,10 @@ impl CalibrateApp {
     }
 
     fn shortcuts(&mut self, ui: &mut egui::Ui) {
+        // While the file name is being typed, its keys are the text field's.
+        if ui.ctx().memory(|m| m.focused().is_some()) {
+            return;
+        }
         let (undo, redo, redo2, save, up, down, left, right, slice_up, slice_down, delete) = ui.input_mut(|i| {
             (
                 i.consume_key(Modifiers::COMMAND, Key::Z),

@@ -206,3 +206,19 @@ fn calibrated_by_clicks_and_saved_the_file_holds_it_and_vision_finds_every_robot
     click(&mut h2, "Load");
     assert_eq!(h2.state().session.calibration(), &file);
 }
+
+#[test]
+fn a_region_dragged_with_move_follows_the_pointer_in_one_undo_step() {
+    let (mut h, _, _) = window();
+    click(&mut h, "blue");
+    let (from, to) = (h.state().layout.plane_point(36, 20), h.state().layout.plane_point(42, 50));
+    drag(&mut h, from, to);
+    click(&mut h, "Move");
+    let (from, to) = (h.state().layout.plane_point(38, 30), h.state().layout.plane_point(41, 32));
+    drag(&mut h, from, to);
+    let r = &h.state().session.calibration().regions[0];
+    assert_eq!((r.hue, r.value), ([39, 45], [22, 52]), "{r:?}");
+    click(&mut h, "Undo");
+    let r = &h.state().session.calibration().regions[0];
+    assert_eq!((r.hue, r.value), ([36, 42], [20, 50]), "the drag is one step");
+}
