@@ -89,8 +89,9 @@ pub fn open_source(spec: &CameraSpec) -> Result<Box<dyn FrameSource>, RecorderEr
             camera: spec.to_string(),
             action: "open".into(),
             reason: "this build has no Video4Linux support".into(),
-            hint: "build with `cargo build --release --features v4l` (needs libclang-dev: apt-get install libclang-dev)"
-                .into(),
+            hint:
+                "build with `cargo build --release --features v4l` (needs libclang-dev: apt-get install libclang-dev)"
+                    .into(),
         })
     }
 }
@@ -165,7 +166,8 @@ mod v4l_camera {
                     ));
                 }
             };
-            let stream = Stream::with_buffers(&device, Type::VideoCapture, 4).map_err(|e| self.fail("stream from", e))?;
+            let stream =
+                Stream::with_buffers(&device, Type::VideoCapture, 4).map_err(|e| self.fail("stream from", e))?;
             self.format = Some((format.width, format.height, pixel_format));
             self.stream = Some(stream);
             Ok(())
@@ -211,10 +213,7 @@ mod tests {
         for text in ["v4l:/dev/video0", "v4l:/dev/video2@640x480"] {
             assert_eq!(text.parse::<CameraSpec>().unwrap().to_string(), text);
         }
-        assert_eq!(
-            "v4l:/dev/video1@1920x1080".parse::<CameraSpec>().unwrap().size_px,
-            Some((1920, 1080))
-        );
+        assert_eq!("v4l:/dev/video1@1920x1080".parse::<CameraSpec>().unwrap().size_px, Some((1920, 1080)));
         for bad in ["/dev/video0", "v4l:", "v4l:/dev/video0@640", "v4l:/dev/video0@0x480", "usb:/dev/video0"] {
             assert!(bad.parse::<CameraSpec>().is_err(), "{bad}");
         }

@@ -27,7 +27,7 @@ use crate::play::{Match, MatchSetup, match_calibration, match_vision};
 use crate::radio::{Delivery, LinkCounts, RadioLink, RadioTarget, SerialRadio};
 use crate::sim::{LightScenario, Simulation, TeamControl};
 use crate::{LogEntry, LogMeta, LogWriter, RecorderError};
-use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError, bounded};
 use pipeline::vision::ColourCalibration;
 use pipeline::{
     DropCount, GameState, Message, Pipeline, RefereeCommand, RefereeUpdate, StageLatency, Team, Tick, TimeNs, Timing,
@@ -274,6 +274,8 @@ pub struct LiveSummary {
     pub receive_to_radio: Option<LatencyFigures>,
     /// Wall time from a tick's start (inputs drained) to its radio packet written.
     pub tick_to_radio: Option<LatencyFigures>,
+    /// From the capture time of the newest frame a tick used to its radio packet written (real time only).
+    pub capture_to_radio: Option<LatencyFigures>,
     /// Inputs dropped before the pipeline because the tick thread fell behind.
     pub input_drops: u64,
     /// Messages the log writer dropped because its queue was full (a slow disk).
@@ -335,6 +337,9 @@ impl fmt::Display for LiveSummary {
         }
         if let Some(l) = &self.tick_to_radio {
             writeln!(f, "  latency tick -> radio written:    {l}")?;
+        }
+        if let Some(l) = &self.capture_to_radio {
+            writeln!(f, "  latency capture -> radio written: {l}")?;
         }
         writeln!(
             f,
@@ -451,6 +456,8 @@ struct RadioJob {
     tick_start: Instant,
     tick_done: Instant,
     newest_input: Option<Instant>,
+    /// The newest frame's capture time on the loop's clock.
+    newest_capture: Option<TimeNs>,
 }
 
 /// What the radio thread did with a job.
@@ -580,6 +587,7 @@ pub fn play_live(
         epoch,
         frames_by_camera: BTreeMap::new(),
         receive_to_radio_ns: Vec::new(),
+        capture_to_radio_ns: Vec::new(),
         tick_to_radio_ns: Vec::new(),
         ticks: 0,
         late_ticks: 0,
@@ -588,6 +596,7 @@ pub fn play_live(
         radio_queue_drops: 0,
         link: LinkCounts::default(),
         wall_clock: real,
+        frames: FrameCadence::default(),
     };
     let tick_thread = {
         let lead = options.tick_lead;
@@ -663,6 +672,7 @@ pub fn play_live(
         inputs: t.inputs,
         fps_by_camera: t.frames_by_camera.iter().map(|(&c, &n)| (c, n as f64 / match_s.max(1e-9))).collect(),
         receive_to_radio: LatencyFigures::of(&mut t.receive_to_radio_ns),
+        capture_to_radio: LatencyFigures::of(&mut t.capture_to_radio_ns),
         tick_to_radio: LatencyFigures::of(&mut t.tick_to_radio_ns),
         input_drops: shared.input_drops.load(Ordering::Relaxed),
         log_dropped,
@@ -861,7 +871,12 @@ fn run_cameras(
         }
         drop(inputs);
     });
-    SimEnd { match_time: since_start(Instant::now()).min(until), score_blue: 0, score_yellow: 0, radio_decode_errors: 0 }
+    SimEnd {
+        match_time: since_start(Instant::now()).min(until),
+        score_blue: 0,
+        score_yellow: 0,
+        radio_decode_errors: 0,
+    }
 }
 
 /// The radio thread: writes each packet and reports when; returns the link's first errors.
@@ -875,6 +890,43 @@ fn run_radio(mut link: Box<dyn RadioLink>, jobs: Receiver<RadioJob>, reports: Se
         }
     }
     link.errors()
+}
+
+/// Each camera's newest frame and frame period, from what was fed: when the tick may come right after a
+/// frame set.
+#[derive(Default)]
+struct FrameCadence {
+    last_capture: BTreeMap<u8, TimeNs>,
+    period_ns: BTreeMap<u8, i64>,
+    /// The newest capture time fed since the last tick.
+    newest_capture: Option<TimeNs>,
+}
+
+impl FrameCadence {
+    fn saw(&mut self, camera_id: u8, capture_ns: TimeNs) {
+        if let Some(&last) = self.last_capture.get(&camera_id) {
+            if capture_ns <= last {
+                return;
+            }
+            let step = (capture_ns - last).0;
+            let period = self.period_ns.entry(camera_id).or_insert(step);
+            // A running mean, so one dropped frame does not halve the rate.
+            *period = (*period * 7 + step) / 8;
+        }
+        self.last_capture.insert(camera_id, capture_ns);
+        self.newest_capture = Some(self.newest_capture.map_or(capture_ns, |n| n.max(capture_ns)));
+    }
+
+    /// Whether every camera still delivering has given its frame of the newest set, and the next set would
+    /// come only after `deadline`.
+    fn set_complete_before(&self, clock: TimeNs, deadline: TimeNs) -> bool {
+        let (Some(&newest), Some(&period)) = (self.last_capture.values().max(), self.period_ns.values().min()) else {
+            return false;
+        };
+        // A camera quiet for two periods has stalled: it does not hold the tick back.
+        let mut live = self.last_capture.values().filter(|&&c| (newest - c).0 < 2 * period);
+        live.all(|&c| (newest - c).0 < period / 2) && (clock + TimeNs(period)) > deadline
+    }
 }
 
 /// The tick thread's state: the pipeline, the log and the figures.
@@ -896,6 +948,7 @@ struct Ticker {
     epoch: Instant,
     frames_by_camera: BTreeMap<u8, u64>,
     receive_to_radio_ns: Vec<i64>,
+    capture_to_radio_ns: Vec<i64>,
     tick_to_radio_ns: Vec<i64>,
     ticks: u64,
     late_ticks: u64,
@@ -905,6 +958,8 @@ struct Ticker {
     link: LinkCounts,
     /// Real cameras: `now` is the wall clock since the start, not the simulator's.
     wall_clock: bool,
+    /// When each camera's frames come, to tick right after a frame set.
+    frames: FrameCadence,
 }
 
 impl Ticker {
@@ -918,43 +973,77 @@ impl Ticker {
     ) -> Ticker {
         let interval = Duration::from_nanos(interval.as_mcap_ns().max(1));
         let mut k: u32 = 0;
-        loop {
+        let mut ended = false;
+        while !ended {
             let due = (interval * k).saturating_sub(lead);
             let elapsed = self.epoch.elapsed();
-            if let Some(wait) = due.checked_sub(elapsed) {
-                std::thread::sleep(wait);
-            } else if elapsed - due > interval {
+            if elapsed > due && elapsed - due > interval {
                 // Woken more than an interval late (a stalled machine): the missed ticks are left out.
                 let next = ((elapsed + lead).as_nanos() / interval.as_nanos()) as u32 + 1;
                 self.late_ticks += u64::from(next - k - 1);
                 k = next - 1;
+                continue;
+            }
+            // Until the deadline, inputs are fed as they arrive (vision on each frame then, off the tick's
+            // path); the tick comes right after the last complete frame set before the deadline, so its
+            // packet carries the newest frames a moment after they arrived.
+            let mut newest_input = None;
+            loop {
+                let Some(wait) = due.checked_sub(self.epoch.elapsed()) else { break };
+                // Inputs held back for the clock are looked at again shortly.
+                let wait = if self.held.is_empty() { wait } else { wait.min(Duration::from_micros(200)) };
+                match inputs.recv_timeout(wait) {
+                    Ok(a) => self.held.push_back(a),
+                    Err(RecvTimeoutError::Timeout) if self.held.is_empty() => break,
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => {
+                        ended = true;
+                        break;
+                    }
+                }
+                let clock = self.clock();
+                let (due_now, gone) = self.due(&inputs, clock);
+                ended |= gone;
+                if due_now.is_empty() {
+                    continue;
+                }
+                newest_input = due_now.iter().map(|a| a.at).max().or(newest_input);
+                self.feed(due_now);
+                if ended || self.frames.set_complete_before(clock, TimeNs(due.as_nanos() as i64)) {
+                    break;
+                }
             }
             k += 1;
-            let tick_start = Instant::now();
             self.take_reports(&reports, false);
-            let clock = if self.wall_clock {
-                TimeNs(self.epoch.elapsed().as_nanos() as i64)
-            } else {
-                TimeNs(self.shared.sim_clock_ns.load(Ordering::Acquire))
-            };
-            let (due_now, ended) = self.due(&inputs, clock);
+            let clock = self.clock();
+            let (due_now, gone) = self.due(&inputs, clock);
+            ended |= gone;
             if ended {
                 // The rest of what the simulator sent is fed too, without a tick, as check will feed it.
                 let rest: Vec<Arrival> = due_now.into_iter().chain(self.held.drain(..)).collect();
                 self.feed(rest);
                 break;
             }
-            let newest_input = due_now.iter().map(|a| a.at).max();
+            newest_input = due_now.iter().map(|a| a.at).max().or(newest_input);
             self.feed(due_now);
             if self.last_now.is_some_and(|last| clock <= last) {
                 self.late_ticks += 1;
                 continue;
             }
-            self.tick(clock, tick_start, newest_input, &jobs);
+            self.tick(clock, Instant::now(), newest_input, &jobs);
         }
         drop(jobs);
         self.take_reports(&reports, true);
         self
+    }
+
+    /// Now on the loop's clock: the simulator's, or for real cameras the wall clock since the start.
+    fn clock(&self) -> TimeNs {
+        if self.wall_clock {
+            TimeNs(self.epoch.elapsed().as_nanos() as i64)
+        } else {
+            TimeNs(self.shared.sim_clock_ns.load(Ordering::Acquire))
+        }
     }
 
     /// The inputs received at or before `clock`, oldest first; and whether the simulator has ended.
@@ -983,6 +1072,7 @@ impl Ticker {
                     Message::Detections(d) => {
                         self.inputs += 1;
                         *self.frames_by_camera.entry(d.camera_id).or_default() += 1;
+                        self.frames.saw(d.camera_id, d.capture_ns);
                         self.pipeline.on_detections(d);
                     }
                     Message::Referee(u) => {
@@ -1012,6 +1102,7 @@ impl Ticker {
                 let (receive_ns, capture_ns) = (frame.receive_ns, frame.capture_ns);
                 if let Message::CameraFrame(f) = &frame.message {
                     *self.frames_by_camera.entry(f.camera_id).or_default() += 1;
+                    self.frames.saw(f.camera_id, f.capture_ns);
                 }
                 self.record(frame);
                 match made {
@@ -1028,8 +1119,14 @@ impl Ticker {
         self.ticks += 1;
         self.last_now = Some(now_ns);
         let out = self.pipeline.tick(&tick);
-        let job =
-            RadioJob { now_ns, bytes: out.radio.bytes.clone(), tick_start, tick_done: Instant::now(), newest_input };
+        let job = RadioJob {
+            now_ns,
+            bytes: out.radio.bytes.clone(),
+            tick_start,
+            tick_done: Instant::now(),
+            newest_input,
+            newest_capture: self.frames.newest_capture.take(),
+        };
         // The packet goes out before anything is recorded: the robots wait on it, the log does not.
         if jobs.try_send(job).is_err() {
             self.radio_queue_drops += 1;
@@ -1062,6 +1159,12 @@ impl Ticker {
                 stages.push(StageLatency { stage: "receive_to_radio".into(), duration_ns: e2e });
                 self.receive_to_radio_ns.push(e2e.0);
                 self.board.recent_latency_ns.push(e2e.0);
+            }
+            if let Some(capture) = job.newest_capture {
+                // The loop's clock is the wall clock since the start (or the simulator's, paced to it).
+                let e2e = ns(r.written - self.epoch) - capture;
+                stages.push(StageLatency { stage: "capture_to_radio".into(), duration_ns: e2e });
+                self.capture_to_radio_ns.push(e2e.0);
             }
             let timing = Timing { wall_ns: ns(r.written - self.epoch), stages, drops: self.drops() };
             // Stamped no earlier than what is already written, so the log stays in time order.
