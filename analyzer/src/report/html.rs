@@ -148,7 +148,7 @@ fn section(h: &mut String, s: &Section<'_>) {
     let _ = writeln!(h, "<p class=\"muted\">{}</p>", facts.join(" · "));
     h.push_str("<div class=\"grid\">\n");
     for p in s.plots {
-        let _ = writeln!(h, "<figure class=\"{}\">", if p.wide { "wide" } else { "" });
+        h.push_str(if p.wide { "<figure class=\"wide\">\n" } else { "<figure>\n" });
         let _ = writeln!(h, "<h3>{}</h3>", esc(p.title));
         match &p.body {
             PlotBody::Svg(_) => {
