@@ -49,5 +49,5 @@ pub use msg::{
 };
 pub use pattern::{MarkerSpot, PatternLayout};
 pub use rng::SeededRng;
-pub use team::{Pipeline, PipelineConfig, TickOutput};
+pub use team::{Pipeline, PipelineConfig, TickOutput, TickStage};
 pub use time::TimeNs;

@@ -92,6 +92,31 @@ impl PipelineConfig {
     }
 }
 
+/// The stages of a tick, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum TickStage {
+    /// The world predicted to the tick's time.
+    World,
+    /// The behaviours decided and assigned.
+    Ai,
+    /// Paths planned and turned into velocity commands.
+    Planning,
+    /// The radio packet encoded and the commands handed to the world model.
+    Radio,
+}
+
+impl TickStage {
+    /// The stage's name in benchmarks.
+    pub fn name(self) -> &'static str {
+        match self {
+            TickStage::World => "world",
+            TickStage::Ai => "ai",
+            TickStage::Planning => "planning",
+            TickStage::Radio => "radio",
+        }
+    }
+}
+
 /// What one tick produced, in the order it was made.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TickOutput {
@@ -188,9 +213,17 @@ impl Pipeline {
 
     /// One step of the control loop at `tick.now_ns`.
     pub fn tick(&mut self, tick: &Tick) -> TickOutput {
+        self.tick_staged(tick, &mut |_| {})
+    }
+
+    /// [`Pipeline::tick`], calling `done` as each stage ends, so a benchmark can read its clock there
+    /// (the pipeline reads none).
+    pub fn tick_staged(&mut self, tick: &Tick, done: &mut dyn FnMut(TickStage)) -> TickOutput {
         let now_ns = tick.now_ns;
         let world = self.world.predict(now_ns);
+        done(TickStage::World);
         let ai = self.ai.tick(&world);
+        done(TickStage::Ai);
         let mut commands = Vec::with_capacity(ai.intents.len());
         for intent in &ai.intents {
             let Some(me) =
@@ -202,6 +235,7 @@ impl Pipeline {
         }
         commands.sort_by_key(|c| c.robot_id);
         let commands = RobotCommands { now_ns, commands };
+        done(TickStage::Planning);
         let decoded: Vec<_> = commands.commands.iter().map(crate::radio::quantise).collect();
         // Ids above 127 cannot be carried; such robots are left out of the packet rather than failing the tick.
         let carried: Vec<_> =
@@ -210,6 +244,7 @@ impl Pipeline {
         let radio = RadioPacket { now_ns, packet_seq: self.packet_seq, bytes, decoded: carried };
         self.packet_seq = self.packet_seq.wrapping_add(1);
         self.world.on_commands(&commands);
+        done(TickStage::Radio);
         TickOutput { world, decision: ai.decision, commands, radio }
     }
 

@@ -35,6 +35,7 @@ pub mod camera;
 mod error;
 pub mod live;
 mod log;
+pub mod pipeline_bench;
 pub mod planner_bench;
 pub mod play;
 pub mod radio;

@@ -892,18 +892,19 @@ fn run_radio(mut link: Box<dyn RadioLink>, jobs: Receiver<RadioJob>, reports: Se
     link.errors()
 }
 
-/// Each camera's newest frame and frame period, from what was fed: when the tick may come right after a
-/// frame set.
+/// When each camera's frames come, from what was fed: so the tick may come right after the last frame
+/// before its deadline (the cameras need not be synchronised).
 #[derive(Default)]
 struct FrameCadence {
     last_capture: BTreeMap<u8, TimeNs>,
+    last_receive: BTreeMap<u8, TimeNs>,
     period_ns: BTreeMap<u8, i64>,
     /// The newest capture time fed since the last tick.
     newest_capture: Option<TimeNs>,
 }
 
 impl FrameCadence {
-    fn saw(&mut self, camera_id: u8, capture_ns: TimeNs) {
+    fn saw(&mut self, camera_id: u8, capture_ns: TimeNs, receive_ns: TimeNs) {
         if let Some(&last) = self.last_capture.get(&camera_id) {
             if capture_ns <= last {
                 return;
@@ -914,18 +915,20 @@ impl FrameCadence {
             *period = (*period * 7 + step) / 8;
         }
         self.last_capture.insert(camera_id, capture_ns);
+        self.last_receive.insert(camera_id, receive_ns);
         self.newest_capture = Some(self.newest_capture.map_or(capture_ns, |n| n.max(capture_ns)));
     }
 
-    /// Whether every camera still delivering has given its frame of the newest set, and the next set would
-    /// come only after `deadline`.
-    fn set_complete_before(&self, clock: TimeNs, deadline: TimeNs) -> bool {
-        let (Some(&newest), Some(&period)) = (self.last_capture.values().max(), self.period_ns.values().min()) else {
+    /// Whether no camera still delivering will bring another frame before `deadline`.
+    fn last_before(&self, clock: TimeNs, deadline: TimeNs) -> bool {
+        if self.period_ns.is_empty() {
             return false;
-        };
-        // A camera quiet for two periods has stalled: it does not hold the tick back.
-        let mut live = self.last_capture.values().filter(|&&c| (newest - c).0 < 2 * period);
-        live.all(|&c| (newest - c).0 < period / 2) && (clock + TimeNs(period)) > deadline
+        }
+        self.last_receive.iter().all(|(camera_id, &received)| match self.period_ns.get(camera_id) {
+            // A camera quiet for two periods has stalled: it does not hold the tick back.
+            Some(&period) => (clock - received).0 > 2 * period || received + TimeNs(period) > deadline,
+            None => true,
+        })
     }
 }
 
@@ -985,11 +988,10 @@ impl Ticker {
                 continue;
             }
             // Until the deadline, inputs are fed as they arrive (vision on each frame then, off the tick's
-            // path); the tick comes right after the last complete frame set before the deadline, so its
+            // path); the tick comes right after the last frame before the deadline, so its
             // packet carries the newest frames a moment after they arrived.
             let mut newest_input = None;
-            loop {
-                let Some(wait) = due.checked_sub(self.epoch.elapsed()) else { break };
+            while let Some(wait) = due.checked_sub(self.epoch.elapsed()) {
                 // Inputs held back for the clock are looked at again shortly.
                 let wait = if self.held.is_empty() { wait } else { wait.min(Duration::from_micros(200)) };
                 match inputs.recv_timeout(wait) {
@@ -1009,7 +1011,7 @@ impl Ticker {
                 }
                 newest_input = due_now.iter().map(|a| a.at).max().or(newest_input);
                 self.feed(due_now);
-                if ended || self.frames.set_complete_before(clock, TimeNs(due.as_nanos() as i64)) {
+                if ended || self.frames.last_before(clock, TimeNs(due.as_nanos() as i64)) {
                     break;
                 }
             }
@@ -1072,7 +1074,7 @@ impl Ticker {
                     Message::Detections(d) => {
                         self.inputs += 1;
                         *self.frames_by_camera.entry(d.camera_id).or_default() += 1;
-                        self.frames.saw(d.camera_id, d.capture_ns);
+                        self.frames.saw(d.camera_id, d.capture_ns, entry.receive_ns);
                         self.pipeline.on_detections(d);
                     }
                     Message::Referee(u) => {
@@ -1102,7 +1104,7 @@ impl Ticker {
                 let (receive_ns, capture_ns) = (frame.receive_ns, frame.capture_ns);
                 if let Message::CameraFrame(f) = &frame.message {
                     *self.frames_by_camera.entry(f.camera_id).or_default() += 1;
-                    self.frames.saw(f.camera_id, f.capture_ns);
+                    self.frames.saw(f.camera_id, f.capture_ns, receive_ns);
                 }
                 self.record(frame);
                 match made {
