@@ -147,7 +147,7 @@ impl Pipeline {
     pub fn new(config: PipelineConfig) -> Pipeline {
         Pipeline {
             world: WorldModel::new(config.world.clone()),
-            ai: Ai::new(config.ai.clone()),
+            ai: Ai::with_seed(config.ai.clone(), config.seed),
             vision: None,
             planners: BTreeMap::new(),
             last_velocity: BTreeMap::new(),

@@ -28,16 +28,21 @@
 mod eval;
 mod game;
 mod plays;
+mod policy;
 pub mod skills;
 
 pub use eval::{Shot, ball_after, best_shot, lane_clearance, travel_time_s};
 pub use game::{GameTracker, Phase};
+pub use policy::{
+    ArmChoice, BetaPosterior, CreditConfig, Draws, Epoch, ExperienceTracker, Learner, Outcome, Policy, Sampling,
+    arm_key, arm_name, score_state,
+};
 pub use skills::Intent;
 
 use crate::geom::Vec2;
 use crate::{Decision, FieldGeometry, RefereeUpdate, Side, Team, TimeNs, WorldState};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 
 /// The robots' and ball's dimensions and limits the behaviours plan with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -67,23 +72,6 @@ impl RobotGeometry {
             max_accel_mm_per_s2: 4000.0,
             max_kick_mm_per_s: 6500.0,
         }
-    }
-}
-
-/// Learnt priors: a factor on a behaviour's success estimate, per
-/// behaviour and situation. Missing entries are 1 (no change).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Policy {
-    /// Keyed by `behaviour` or `behaviour/situation` (the more specific wins).
-    pub factors: BTreeMap<String, f64>,
-}
-
-impl Policy {
-    /// The factor for `behaviour` in `situation`.
-    pub fn factor(&self, behaviour: &str, situation: &str) -> f64 {
-        let specific = format!("{behaviour}/{situation}");
-        let f = self.factors.get(&specific).or_else(|| self.factors.get(behaviour)).copied().unwrap_or(1.0);
-        if f.is_finite() { f.clamp(0.0, 4.0) } else { 1.0 }
     }
 }
 
@@ -175,6 +163,8 @@ pub struct Ctx<'a> {
     pub ours: Vec<Body>,
     /// Theirs, by id.
     pub theirs: Vec<Body>,
+    /// This epoch's draws from the learnt posteriors (none without an adaptive policy).
+    pub draws: Option<&'a Draws>,
 }
 
 impl Ctx<'_> {
@@ -313,6 +303,8 @@ pub struct Ai {
     memory: plays::Memory,
     /// The ball when last tracked, for when the tracker loses it.
     last_ball: Option<LastBall>,
+    /// Sampling from and learning into the policy's posteriors (only for an adaptive policy).
+    learner: Option<Learner>,
 }
 
 /// Where the ball was last tracked, who had it, and when.
@@ -327,14 +319,26 @@ struct LastBall {
 const LOST_BALL_MEMORY: TimeNs = TimeNs::from_millis(3000);
 
 impl Ai {
-    /// A fresh AI.
+    /// A fresh AI; an adaptive policy draws from seed 0.
     pub fn new(config: AiConfig) -> Ai {
+        Ai::with_seed(config, 0)
+    }
+
+    /// A fresh AI whose policy draws come from `seed`.
+    pub fn with_seed(config: AiConfig, seed: u64) -> Ai {
+        let learner = config.policy.adaptive().then(|| Learner::new(&config.policy, config.our_team, seed));
         Ai {
             game: GameTracker::new(config.our_team, config.first_half_side),
             memory: plays::Memory::default(),
             last_ball: None,
+            learner,
             config,
         }
+    }
+
+    /// The learning state, with an adaptive policy.
+    pub fn learner(&self) -> Option<&Learner> {
+        self.learner.as_ref()
     }
 
     /// The configuration.
@@ -350,6 +354,9 @@ impl Ai {
     /// Takes a referee command.
     pub fn on_referee(&mut self, update: &RefereeUpdate) {
         self.game.on_referee(update);
+        if let Some(l) = &mut self.learner {
+            l.on_referee(update);
+        }
     }
 
     /// Chooses what every robot of ours does, given the world predicted to now.
@@ -390,6 +397,9 @@ impl Ai {
         theirs.sort_by_key(|b| b.robot_id);
         let own_side = self.game.our_side();
         let own_goal = Vec2::from(self.config.field.goal_centre(own_side));
+        if let Some(l) = &mut self.learner {
+            l.before_decision(world, own_side, &self.config.field);
+        }
         let ctx = Ctx {
             cfg: &self.config,
             now_ns: world.now_ns,
@@ -401,10 +411,15 @@ impl Ai {
             ball_vel: world.ball.as_ref().map(|b| Vec2::new(b.vx_mm_per_s, b.vy_mm_per_s)).unwrap_or(Vec2::ZERO),
             ours,
             theirs,
+            draws: self.learner.as_ref().map(Learner::draws),
         };
         let (root, mut intents) = plays::root(&ctx, &mut self.memory);
         intents.sort_by_key(|i| i.robot_id);
-        AiOutput { decision: Decision { now_ns: world.now_ns, root }, intents }
+        let decision = Decision { now_ns: world.now_ns, root };
+        if let Some(l) = &mut self.learner {
+            l.after_decision(&decision);
+        }
+        AiOutput { decision, intents }
     }
 }
 

@@ -291,6 +291,15 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
         let score = offence_weight * attack + (1.0 - offence_weight) * defence;
         options.push((k, score, attack, defence));
     }
+    // Learnt experience: each split's estimate scaled by its drawn success rate against the others'.
+    let mut learnt = Vec::new();
+    if let Some(draws) = ctx.draws {
+        let ks: Vec<usize> = options.iter().map(|o| o.0).collect();
+        learnt = draws.factors(&situation_key, &ks);
+        for (o, f) in options.iter_mut().zip(&learnt) {
+            o.1 *= f;
+        }
+    }
     // The current split wins unless another beats it by the hysteresis margin.
     let biased = |o: &(usize, f64, f64, f64)| o.1 + if mem.attackers == Some(o.0) { ctx.cfg.hysteresis } else { 0.0 };
     let best = options
@@ -453,7 +462,7 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
         field,
         score.clamp(0.0, 1.0),
         format!(
-            "{k_attack} attacking, {} defending scored {score:.3} ({situation}, offence weight {offence_weight:.2}{})",
+            "{k_attack} attacking, {} defending scored {score:.3} ({situation}, offence weight {offence_weight:.2}{}{})",
             n - k_attack,
             if options.len() == 1 {
                 ", the only option"
@@ -461,6 +470,10 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
                 ", kept: no other split beats it by the hysteresis margin"
             } else {
                 ""
+            },
+            match options.iter().position(|o| o.0 == k_attack).and_then(|i| learnt.get(i)) {
+                Some(f) if *f != 1.0 => format!("; learnt factor {f:.2}"),
+                _ => String::new(),
             }
         ),
     );
