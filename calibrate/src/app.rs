@@ -490,13 +490,7 @@ impl CalibrateApp {
                 StrokeKind::Middle,
             );
         }
-        painter.text(
-            rect.left_top() + Vec2::new(4.0, 2.0),
-            Align2::LEFT_TOP,
-            "camera (click: sample, wheel: zoom, right drag: pan)",
-            FontId::proportional(12.0),
-            Color32::WHITE,
-        );
+        caption(&painter, rect, "camera (click: sample, wheel: zoom, right drag: pan)".into());
         if let Some(pos) = response.hover_pos() {
             let (x, y) = self.to_image_px(rect, pos);
             if let Some(cell) = self.session.cell_of_pixel(x as u32, y as u32) {
@@ -573,13 +567,7 @@ impl CalibrateApp {
                 (None, None) => String::new(),
             }
         };
-        painter.text(
-            rect.left_top() + Vec2::new(4.0, 2.0),
-            Align2::LEFT_TOP,
-            format!("segmented; {summary}"),
-            FontId::proportional(12.0),
-            Color32::WHITE,
-        );
+        caption(&painter, rect, format!("segmented; {summary}"));
     }
 
     fn plane_cell(rect: Rect, pos: Pos2) -> (u8, u8) {
@@ -816,6 +804,14 @@ impl eframe::App for CalibrateApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.show(ui);
     }
+}
+
+/// A line of text at the top left of a view, on a dark band so it reads over any image.
+fn caption(painter: &egui::Painter, rect: Rect, text: String) {
+    let galley = painter.layout_no_wrap(text, FontId::proportional(12.0), Color32::WHITE);
+    let at = rect.left_top() + Vec2::new(4.0, 2.0);
+    painter.rect_filled(Rect::from_min_size(at, galley.size()).expand(2.0), 2.0, Color32::from_black_alpha(170));
+    painter.galley(at, galley, Color32::WHITE);
 }
 
 fn clamp_view(view: Rect) -> Rect {
