@@ -142,6 +142,7 @@ impl Session {
             )));
         }
         let table = calibration.table().map_err(CalibrateError::BadEdit)?;
+        no_labels_is_an_error(&calibration)?;
         let cells_of_pixels = frame
             .data
             .chunks_exact(3)
@@ -679,6 +680,7 @@ impl Session {
     /// Loads a calibration file in place of the one edited (undo brings the old one back).
     pub fn load(&mut self, path: &Path) -> Result<(), CalibrateError> {
         let loaded = recorder::calibration::load(path)?;
+        no_labels_is_an_error(&loaded).map_err(|e| CalibrateError::BadEdit(format!("{}: {e}", path.display())))?;
         self.end_stroke();
         self.checkpoint();
         self.calibration = loaded;
@@ -781,6 +783,17 @@ impl std::fmt::Debug for Session {
             .field("unsaved", &self.unsaved)
             .finish_non_exhaustive()
     }
+}
+
+/// The brush, the eraser and new regions all paint a label: a file without one cannot be edited.
+fn no_labels_is_an_error(calibration: &ColourCalibration) -> Result<(), CalibrateError> {
+    if calibration.labels.is_empty() {
+        return Err(CalibrateError::BadEdit(
+            "the calibration has no labels; add [[labels]] entries (name, display_rgb) or start without the file"
+                .into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Builds the HSV table, the RGB lookup table and the nearest-region table
@@ -903,6 +916,12 @@ mod tests {
         assert!(s.region_from_samples(1).unwrap_err().to_string().contains("click the colour"));
         assert!(s.set_active_label_by_name("mauve").unwrap_err().to_string().contains("pink"));
         assert!(s.move_region(3, 1, 0, 0).unwrap_err().to_string().contains("no region 3"));
+        let dir = tempfile::tempdir().unwrap();
+        let bare = dir.path().join("bare.toml");
+        std::fs::write(&bare, "version = 1\nlabels = []\nregions = []\n").unwrap();
+        let err = s.load(&bare).unwrap_err().to_string();
+        assert!(err.contains("bare.toml") && err.contains("no labels"), "{err}");
+        assert_eq!(s.calibration().labels.len(), 8, "the calibration edited is kept");
     }
 
     #[test]
