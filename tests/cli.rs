@@ -561,3 +561,49 @@ fn a_real_camera_needs_a_calibration_a_serial_radio_and_a_build_with_v4l() {
     assert!(e.contains("--features v4l") || e.contains("wingers-no-such-camera"), "{e}");
     assert!(!out.exists(), "no log for a match that never started");
 }
+
+/// A filesystem of `size` that fills up, mounted for the test's life (needs root; `None` without).
+struct SmallDisk(PathBuf);
+
+impl SmallDisk {
+    fn mount(dir: &Path, size: &str) -> Option<SmallDisk> {
+        let point = dir.join("small-disk");
+        std::fs::create_dir_all(&point).unwrap();
+        let out =
+            Command::new("mount").args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"]).arg(&point).output();
+        match out {
+            Ok(o) if o.status.success() => Some(SmallDisk(point)),
+            _ => None,
+        }
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_disk_that_fills_up_mid_match_ends_the_log_with_the_error_and_play_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(disk) = SmallDisk::mount(dir.path(), "320k") else {
+        eprintln!("no tmpfs mount here (not root): the full-disk path is covered by the writer's unit test only");
+        return;
+    };
+    let log = disk.0.join("match.mcap");
+    let out = wingers(&["play", "--duration", "6s", "--rerun", "off", "--json", "--out", log.to_str().unwrap()]);
+    assert!(!out.status.success(), "an incomplete log is an error");
+    let err = text(&out.stderr);
+    assert!(err.contains("log is incomplete") && err.contains("No space left"), "{err}");
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Six seconds of match at 30 ticks a second, whatever the disk did.
+    assert!(summary["ticks"].as_u64().unwrap() >= 150, "{summary}");
+    assert!(summary["radio_sent"].as_u64().unwrap() >= 150, "{summary}");
+    assert!(summary["log_error"].as_str().is_some_and(|e| e.contains("No space left")), "{summary}");
+    // What reached the disk before it filled is kept: recover makes it a complete log.
+    let fixed = dir.path().join("recovered.mcap");
+    ok(&["log", "recover", log.to_str().unwrap(), fixed.to_str().unwrap()]);
+    let kept = recorder::LogReader::open(&fixed, recorder::ReadOptions::default()).unwrap().count();
+    assert!(kept > 200, "the messages that fitted are kept: {kept}");
+}
