@@ -544,13 +544,11 @@ impl CalibrateApp {
                     if *team == 'B' { Color32::from_rgb(90, 150, 255) } else { Color32::from_rgb(255, 230, 40) };
                 let r = rect.width() / view.width() / width_px as f32 * 9.0;
                 clip.circle_stroke(p, r.max(6.0), Stroke::new(2.0, colour));
-                clip.text(
-                    p + Vec2::new(r.max(6.0) + 2.0, 0.0),
-                    Align2::LEFT_CENTER,
-                    format!("{team}{id}"),
-                    FontId::proportional(13.0),
-                    colour,
-                );
+                // The name on a dark band: the robot's own blobs are the team's colour too.
+                let galley = clip.layout_no_wrap(format!("{team}{id}"), FontId::proportional(13.0), colour);
+                let at = Align2::LEFT_CENTER.anchor_size(p + Vec2::new(r.max(6.0) + 3.0, 0.0), galley.size());
+                clip.rect_filled(at.expand(1.5), 2.0, Color32::from_black_alpha(190));
+                clip.galley(at.min, galley, colour);
             }
             for (x, y) in &preview.balls_px {
                 clip.circle_stroke(to_screen(*x, *y), 7.0, Stroke::new(2.0, Color32::from_rgb(255, 140, 0)));
