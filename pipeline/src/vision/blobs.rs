@@ -163,15 +163,29 @@ impl Default for GrowLimits {
     }
 }
 
+/// Bit `b` alone, for `b` in 0..64: the seed scan masks with a table rather than shifting by the blue
+/// bits, since a variable shift costs x86 three micro-operations.
+const BLUE_BIT: [u64; 64] = {
+    let mut m = [0u64; 64];
+    let mut b = 0;
+    while b < 64 {
+        m[b] = 1 << b;
+        b += 1;
+    }
+    m
+};
+
 /// Per-pixel colour facts, looked up at 6 bits per channel.
 pub struct HsvLut {
     /// (label, hue byte 0–255 for 0–360°, saturation byte, value byte) per 6-bit RGB cell.
     table: Vec<[u8; 4]>,
     /// cos and sin of each hue byte, for circular means.
     hue_vec: [[f32; 2]; 256],
-    /// The labels alone (a quarter of the size), for the seed scan over every
-    /// pixel; background labels are stored as `NO_LABEL` here.
-    labels: Vec<LabelId>,
+    /// One bit per 6-bit RGB cell: whether its label may start a blob (a
+    /// label that is not background). Word `r << 6 | g` holds the 64 blue
+    /// cells, so the seed scan over every pixel reads 32 KiB, which stays in
+    /// the L1 cache, instead of a byte table eight times the size.
+    seeds: Box<[u64; 4096]>,
     /// Per label id: whether it is a background colour.
     background: [bool; 256],
 }
@@ -201,13 +215,43 @@ impl HsvLut {
             [libm::cos(a) as f32, libm::sin(a) as f32]
         });
         let background: [bool; 256] = std::array::from_fn(|i| labels_table.is_background(i as LabelId));
-        let labels = lut_table.iter().map(|e| if background[usize::from(e[0])] { NO_LABEL } else { e[0] }).collect();
-        HsvLut { table: lut_table, hue_vec, labels, background }
+        let mut seeds = Box::new([0u64; 4096]);
+        for (i, e) in lut_table.iter().enumerate() {
+            if e[0] != NO_LABEL && !background[usize::from(e[0])] {
+                seeds[i >> 6] |= 1 << (i & 63);
+            }
+        }
+        HsvLut { table: lut_table, hue_vec, seeds, background }
     }
 
-    #[inline]
-    fn label(&self, px: &[u8]) -> LabelId {
-        self.labels[(usize::from(px[0] >> 2) << 12) | (usize::from(px[1] >> 2) << 6) | usize::from(px[2] >> 2)]
+    /// Not zero if a pixel's label may start a blob.
+    #[inline(always)]
+    fn seed_bit(&self, px: &[u8]) -> u64 {
+        let word = self.seeds[(usize::from(px[0] >> 2) << 6) | usize::from(px[1] >> 2)];
+        word & BLUE_BIT[usize::from(px[2] >> 2)]
+    }
+
+    /// The first pixel at or after `from` (of the `n` in `rgb`) whose label may start a blob, or `n`.
+    /// Four pixels a step with one branch: nearly every pixel of a frame is carpet.
+    #[inline(never)]
+    fn next_seed(&self, rgb: &[u8], from: usize, n: usize) -> usize {
+        let mut i = from;
+        while i + 4 <= n {
+            let p = &rgb[3 * i..3 * i + 12];
+            let any =
+                self.seed_bit(&p[0..3]) | self.seed_bit(&p[3..6]) | self.seed_bit(&p[6..9]) | self.seed_bit(&p[9..12]);
+            if any != 0 {
+                break;
+            }
+            i += 4;
+        }
+        while i < n {
+            if self.seed_bit(&rgb[3 * i..3 * i + 3]) != 0 {
+                return i;
+            }
+            i += 1;
+        }
+        n
     }
 
     #[inline]
@@ -230,7 +274,10 @@ pub fn adaptive_blobs(
     }
     let height = rgb.len() / (3 * width_px);
     let n = width_px * height;
-    let mut taken = vec![false; n];
+    // One bit a pixel: 38 KiB for 640×480, cleared per frame in a microsecond.
+    let mut taken = vec![0u64; n.div_ceil(64)];
+    let is_taken = |taken: &[u64], i: usize| (taken[i >> 6] >> (i & 63)) & 1 != 0;
+    let take = |taken: &mut [u64], i: usize| taken[i >> 6] |= 1 << (i & 63);
     let mut stack: Vec<u32> = Vec::new();
     let mut blobs = Vec::new();
     let min_sat = (limits.min_saturation * 255.0) as u8;
@@ -238,12 +285,20 @@ pub fn adaptive_blobs(
     // Hue closeness as a dot product with the running mean vector, squared, so no angle is ever taken.
     let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
     let cos_max2 = cos_max * cos_max;
-    for seed in 0..n {
-        if taken[seed] || hsv_lut.label(&rgb[seed * 3..seed * 3 + 3]) == NO_LABEL {
+    // The seed scan visits every pixel, so its test comes first and is the cheapest: one bit of a
+    // table in L1; the taken bit and the saturation only for the few pixels that pass it.
+    let mut next = 0;
+    loop {
+        let seed = hsv_lut.next_seed(rgb, next, n);
+        if seed >= n {
+            break;
+        }
+        next = seed + 1;
+        if is_taken(&taken, seed) {
             continue;
         }
         let first = hsv_lut.get(&rgb[seed * 3..seed * 3 + 3]);
-        if first[0] == NO_LABEL || first[2] < min_sat {
+        if first[2] < min_sat {
             continue;
         }
         let first_label = first[0];
@@ -251,7 +306,7 @@ pub fn adaptive_blobs(
         let mut blob = BlobStats::new(first_label, x0, y0);
         // Running sums: hue as a vector, value as a number.
         let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        taken[seed] = true;
+        take(&mut taken, seed);
         stack.clear();
         stack.push(seed as u32);
         while let Some(i) = stack.pop() {
@@ -272,8 +327,8 @@ pub fn adaptive_blobs(
             let count = blob.area_px as f32;
             let mean_len2 = hue_x * hue_x + hue_y * hue_y;
             let avg_value = (value_sum / count) as i32;
-            let try_join = |j: usize, taken: &mut [bool], stack: &mut Vec<u32>| {
-                if taken[j] {
+            let try_join = |j: usize, taken: &mut [u64], stack: &mut Vec<u32>| {
+                if is_taken(taken, j) {
                     return;
                 }
                 let q = hsv_lut.get(&rgb[j * 3..j * 3 + 3]);
@@ -285,7 +340,7 @@ pub fn adaptive_blobs(
                 let hue_close = along > 0.0 && along * along >= cos_max2 * mean_len2;
                 let close = hue_close && (i32::from(q[3]) - avg_value).abs() <= max_dv;
                 if q[0] == first_label || close {
-                    taken[j] = true;
+                    take(taken, j);
                     stack.push(j as u32);
                 }
             };
