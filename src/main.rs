@@ -56,6 +56,12 @@ enum Command {
         /// Messages the log writer may hold before live play drops them (a slow disk).
         #[arg(long, default_value_t = 4096, hide = true)]
         log_queue: usize,
+        /// A policy file (`wingers learn`): learnt success rates bias the split between attack and defence.
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// Update the policy's success rates from the match as it is played.
+        #[arg(long)]
+        online: bool,
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
@@ -63,6 +69,24 @@ enum Command {
     /// Inspect, repair and export match logs (MCAP files).
     #[command(subcommand)]
     Log(LogCommand),
+    /// Fit behaviour success over match logs into a policy file (Beta posteriors per split and situation).
+    Learn {
+        /// The match logs (made by `wingers sim match` or `wingers play`), read in parallel.
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// The policy file to write (JSON).
+        #[arg(long, short)]
+        out: PathBuf,
+        /// How strongly the AI follows the learnt success rates (exponent on a split's draw over the others').
+        #[arg(long, default_value_t = pipeline::ai::Policy::default().gain)]
+        gain: f64,
+        /// At most this much evidence per arm goes into the AI's prior, so online updates can still move it.
+        #[arg(long, default_value_t = analyzer::learn::LearnOptions::default().prior_cap)]
+        prior_cap: f64,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure a part of wingers on this machine.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -237,6 +261,12 @@ enum SimCommand {
         /// Pace the match to the wall clock instead of running it as fast as possible.
         #[arg(long)]
         realtime: bool,
+        /// A policy file (`wingers learn`) for our team; it goes into the log's configuration.
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// Update the policy's success rates from the match as it is played.
+        #[arg(long)]
+        online: bool,
         /// The log to write.
         #[arg(long, short)]
         out: PathBuf,
@@ -259,15 +289,34 @@ enum EvalCommand {
         /// First seed.
         #[arg(long, default_value_t = 1000)]
         first_seed: u64,
-        /// The opponent's style: balanced, aggressive, defensive or idle.
-        #[arg(long, default_value = "balanced")]
-        opponent: recorder::sim::OpponentStyle,
+        /// The opponent's style: balanced, aggressive, defensive or idle; with --policy or --curve a comma
+        /// separated list, each played in turn.
+        #[arg(long, default_value = "balanced", value_delimiter = ',')]
+        opponent: Vec<recorder::sim::OpponentStyle>,
         /// Match length (default: the preset's two halves).
         #[arg(long, value_parser = parse_time)]
         duration: Option<TimeNs>,
         /// Behaviours to switch off, comma separated (goalie, passing_game, defence, marking).
         #[arg(long, value_delimiter = ',')]
         disable: Vec<String>,
+        /// A policy file (`wingers learn`): play it and the baseline on the same seeds, per style, and compare.
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// What the learned side is compared with: none (no policy) or policy (the same policy, no online updates).
+        #[arg(long, value_enum, default_value_t = Baseline::None)]
+        baseline: Baseline,
+        /// The learned side updates its success rates during each match.
+        #[arg(long)]
+        online: bool,
+        /// Write the learning curve (goal difference against training matches per style) as SVG; needs --train.
+        #[arg(long, value_name = "FILE.svg", requires = "train")]
+        curve: Option<PathBuf>,
+        /// The training logs the curve's policies are fitted on (the first N of each opponent).
+        #[arg(long, value_name = "LOG", num_args = 1..)]
+        train: Vec<PathBuf>,
+        /// Training matches per opponent at the curve's points (0: no policy).
+        #[arg(long, value_delimiter = ',', default_value = "0,10,25,50,100")]
+        curve_points: Vec<usize>,
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
@@ -548,6 +597,141 @@ fn meta(seed: u64) -> recorder::LogMeta {
     let mut meta = recorder::LogMeta::new(env!("CARGO_PKG_VERSION"), env!("WINGERS_GIT_COMMIT"), seed);
     meta.extra.insert("command".into(), std::env::args().collect::<Vec<_>>().join(" "));
     meta
+}
+
+/// What `eval match --policy` compares the learned side with.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq)]
+enum Baseline {
+    /// No policy: the team as it plays without learning.
+    None,
+    /// The same policy without online updates.
+    Policy,
+}
+
+/// The policy of `--policy FILE` (and `--online`) against `opponent`; `None` when neither is given.
+fn policy_arg(
+    path: Option<&std::path::Path>,
+    online: bool,
+    opponent: recorder::sim::OpponentStyle,
+) -> Result<Option<pipeline::ai::Policy>> {
+    let mut policy = match path {
+        Some(p) => {
+            let file = analyzer::learn::PolicyFile::read(p)?;
+            let mut policy = file.policy_for(Some(&analyzer::learn::eval::style_name(opponent)));
+            policy.source = format!("{}: {}", p.display(), policy.source);
+            policy
+        }
+        None if online => pipeline::ai::Policy::default(),
+        None => return Ok(None),
+    };
+    policy.online = online;
+    Ok(Some(policy))
+}
+
+/// `wingers learn`.
+fn learn(logs: &[PathBuf], out: &std::path::Path, gain: f64, prior_cap: f64, json: bool) -> Result<ExitCode> {
+    let usable = gain.is_finite() && gain >= 0.0 && prior_cap.is_finite() && prior_cap > 0.0;
+    if !usable {
+        bail!("--gain must be zero or more and --prior-cap more than zero");
+    }
+    let options = analyzer::learn::LearnOptions { gain, prior_cap, ..analyzer::learn::LearnOptions::default() };
+    let bar = progress(logs.len() as u64, "reading logs");
+    let file =
+        analyzer::learn::learn(logs, &options, env!("CARGO_PKG_VERSION"), env!("WINGERS_GIT_COMMIT"), &|done, _| {
+            bar.set_position(done as u64)
+        })?;
+    bar.finish_and_clear();
+    file.write(out)?;
+    let epochs: usize = file.sources.iter().map(|s| s.epochs).sum();
+    if json {
+        let tables: std::collections::BTreeMap<&String, usize> =
+            file.tables.iter().map(|(k, v)| (k, v.len())).collect();
+        let summary = serde_json::json!({"out": out.display().to_string(), "logs": file.sources.len(), "epochs": epochs, "arms_per_table": tables});
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{}: {} logs, {epochs} decision epochs", out.display(), file.sources.len());
+    for (name, arms) in &file.tables {
+        println!("  {name}: {} arms and situations; the most tried:", arms.len());
+        let mut most: Vec<_> = arms.iter().collect();
+        most.sort_by(|a, b| b.1.epochs.cmp(&a.1.epochs).then(a.0.cmp(b.0)));
+        for (key, s) in most.iter().take(6) {
+            println!(
+                "    {key:<40} {:>6} epochs  success {:.3} (95 % CI {:.3}–{:.3})",
+                s.epochs, s.mean, s.ci95.0, s.ci95.1
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `wingers eval match --policy ... | --online | --curve ...`.
+fn eval_policy(
+    grid: &analyzer::learn::eval::Grid,
+    policy: Option<&std::path::Path>,
+    baseline: Baseline,
+    online: bool,
+    curve: Option<(PathBuf, Vec<PathBuf>, Vec<usize>)>,
+    json: bool,
+) -> Result<ExitCode> {
+    use analyzer::learn::eval::{Variant, evaluate, learning_curve};
+    let mut report = serde_json::Map::new();
+    if policy.is_some() || online {
+        let sides = |online: bool| -> Result<Vec<Option<pipeline::ai::Policy>>> {
+            grid.styles.iter().map(|s| policy_arg(policy, online, *s)).collect()
+        };
+        let learned = Variant { name: "learned".into(), policies: sides(online)? };
+        let base = match baseline {
+            Baseline::None => Variant { name: "baseline".into(), policies: vec![None; grid.styles.len()] },
+            Baseline::Policy => Variant { name: "baseline".into(), policies: sides(false)? },
+        };
+        let bar = progress((2 * grid.styles.len() * grid.seeds.len()) as u64, "matches");
+        let comparisons = evaluate(grid, &learned, &base, &|done, _| bar.set_position(done as u64))?;
+        bar.finish_and_clear();
+        if !json {
+            let what = match (policy, online) {
+                (Some(p), true) => format!("{} with online updates", p.display()),
+                (Some(p), false) => p.display().to_string(),
+                (None, _) => "online updates from no prior".into(),
+            };
+            println!("learned: {what}; baseline: {baseline:?} (seeds {}.., {})", grid.seeds[0], grid.preset.name);
+            for c in &comparisons {
+                print!("{c}");
+            }
+        }
+        report.insert("comparisons".into(), serde_json::to_value(&comparisons)?);
+    }
+    if let Some((svg, train, points)) = curve {
+        let options = analyzer::learn::LearnOptions::default();
+        let bar = progress(train.len() as u64, "reading training logs");
+        let experience =
+            analyzer::learn::read_experience(&train, &options.credit, &|done, _| bar.set_position(done as u64))?;
+        bar.finish_and_clear();
+        let bar = progress((points.len() * grid.styles.len() * grid.seeds.len()) as u64, "curve matches");
+        let curve =
+            learning_curve(grid, &experience, &options, &points, online, &|done, _| bar.set_position(done as u64))?;
+        bar.finish_and_clear();
+        analyzer::learn::eval::curve_svg(&curve, &svg)?;
+        if !json {
+            println!("learning curve ({} held-out seeds per point) written to {}:", grid.seeds.len(), svg.display());
+            for p in &curve {
+                println!(
+                    "  {:>4} training matches, vs {:<10} goal difference {:+.2} (95 % CI {:+.2} to {:+.2}), win rate {:.1} %",
+                    p.training_matches,
+                    p.opponent,
+                    p.goal_difference_mean,
+                    p.goal_difference_ci95.0,
+                    p.goal_difference_ci95.1,
+                    100.0 * p.win_rate
+                );
+            }
+        }
+        report.insert("curve".into(), serde_json::to_value(&curve)?);
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `wingers check`: 0 when every checked log is identical, 1 when one differs, 2 when one could not be checked.
@@ -847,6 +1031,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             scenario,
             frame_drop,
             realtime,
+            policy,
+            online,
             out,
             json,
         }) => {
@@ -875,6 +1061,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             setup.sim.stability = !no_stability;
             setup.sim.truth_per_frame = truth_per_frame;
             setup.sim.frame_drop = frame_drop;
+            if our_team.is_some()
+                && let Some(p) = policy_arg(policy.as_deref(), online, opponent)?
+            {
+                setup.pipeline.ai.policy = p;
+            }
             if vision == VisionMode::Rendered {
                 setup.sim.vision = None;
                 setup.sim.frames = Some(scenario);
@@ -966,6 +1157,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             radio,
             out,
             log_queue,
+            policy,
+            online,
             json,
         } => {
             if !(0.0..=1.0).contains(&frame_drop) {
@@ -982,6 +1175,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 TeamColour::Yellow => Team::Yellow,
             };
             let mut game = recorder::play::MatchSetup::new(preset, seed, team, opponent);
+            if let Some(p) = policy_arg(policy.as_deref(), online, opponent)? {
+                game.pipeline.ai.policy = p;
+            }
             game.sim.frame_drop = frame_drop;
             if vision == VisionMode::Rendered {
                 game.sim.vision = None;
@@ -1032,6 +1228,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let options = calibrate::Options { image, log, camera_id: camera, time, preset, calibration };
             calibrate::run_window(calibrate::open(&options)?)?;
         }
+        Command::Learn { logs, out, gain, prior_cap, json } => return learn(&logs, &out, gain, prior_cap, json),
         Command::Check { logs, tolerances, set, write, bless, json } => {
             return check(&logs, &tolerances, &set, write, bless, json);
         }
@@ -1070,7 +1267,35 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 frame.height_px
             );
         }
-        Command::Eval(EvalCommand::Match { preset, matches, first_seed, opponent, duration, disable, json }) => {
+        Command::Eval(EvalCommand::Match {
+            preset,
+            matches,
+            first_seed,
+            opponent,
+            duration,
+            disable,
+            policy,
+            baseline,
+            online,
+            curve,
+            train,
+            curve_points,
+            json,
+        }) => {
+            if policy.is_some() || online || curve.is_some() {
+                let grid = analyzer::learn::eval::Grid {
+                    preset: recorder::sim::Preset::load(&preset)?,
+                    styles: opponent,
+                    seeds: (first_seed..first_seed + matches).collect(),
+                    duration,
+                    disabled: disable.into_iter().collect(),
+                };
+                let curve = curve.map(|c| (c, train, curve_points));
+                return eval_policy(&grid, policy.as_deref(), baseline, online, curve, json);
+            }
+            let [opponent] = opponent[..] else {
+                bail!("--opponent: give one style without --policy (with --policy each style is compared in turn)")
+            };
             use rayon::prelude::*;
             use recorder::play::{MatchSetup, play_unrecorded, summarise};
             const KNOWN: [&str; 4] = ["goalie", "passing_game", "defence", "marking"];

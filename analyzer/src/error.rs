@@ -60,6 +60,14 @@ pub enum AnalyzerError {
         /// What is wrong with it.
         reason: String,
     },
+    /// A policy file cannot be read, written or fitted.
+    #[error("{path}: {reason}")]
+    Policy {
+        /// The policy file (or what was given).
+        path: String,
+        /// What is wrong, and what to do.
+        reason: String,
+    },
     /// A log could not be put in place.
     #[error("{path}: {reason}")]
     Write {

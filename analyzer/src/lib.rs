@@ -7,6 +7,7 @@
 //! both report damage instead of stopping at it. [`check_log`] re-runs the
 //! pipeline over a match's recorded inputs and compares every output with the
 //! recorded one; [`bless_log`] plays a golden match again after an intended change.
+//! [`learn`] fits the behaviour-success policy over match logs and measures it.
 //! [`report`] draws one HTML page of plots over one or more logs.
 //!
 //! ```
@@ -39,6 +40,7 @@ mod diff;
 mod error;
 mod export;
 mod info;
+pub mod learn;
 mod report;
 
 pub use bless::{BlessReport, bless_log, diff_logs};
