@@ -34,6 +34,11 @@ pub(crate) enum PlotBody {
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 type DrawResult = Result<(), DrawingAreaErrorKind<std::io::Error>>;
+type TimeChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
 
 const FONT: &str = "sans-serif";
 /// Font sizes as plotters takes them; its SVG writes 1/1.24 of this as the CSS size.
@@ -144,6 +149,33 @@ pub(crate) fn plots(data: &LogData) -> Result<Vec<Plot>, AnalyzerError> {
         Plot { slug: "tracking", title: "Tracking error against truth", body: tracking(data)?, wide: false },
         Plot { slug: "radio", title: "Radio rate and losses", body: radio(data)?, wide: false },
     ])
+}
+
+/// A chart over the log's time from 0 to `y_top`, its axes drawn: the frame the time plots share.
+fn time_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    data: &LogData,
+    caption: String,
+    y_top: f64,
+    y_desc: &str,
+) -> Result<TimeChart<'a, 'b>, DrawingAreaErrorKind<std::io::Error>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, CAPTION))
+        .margin(10)
+        .x_label_area_size(38)
+        .y_label_area_size(50)
+        .build_cartesian_2d(time_range(data), 0.0..y_top)?;
+    chart
+        .configure_mesh()
+        .label_style((FONT, LABEL))
+        .axis_desc_style((FONT, LABEL))
+        .x_label_formatter(&tidy)
+        .y_label_formatter(&tidy)
+        .x_desc("log time (s)")
+        .y_desc(y_desc)
+        .light_line_style(TRANSPARENT)
+        .draw()?;
+    Ok(chart)
 }
 
 fn time_range(data: &LogData) -> std::ops::Range<f64> {
@@ -264,22 +296,13 @@ fn possession(data: &LogData) -> Result<PlotBody, AnalyzerError> {
         ];
         let items: Vec<_> = labels.into_iter().zip(colours).collect();
         let area = legend(root, &items)?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(format!("who has the ball (world model), share of ticks per {}", bin_text(bin)), (FONT, CAPTION))
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(44)
-            .build_cartesian_2d(time_range(data), 0.0..100.0)?;
-        chart
-            .configure_mesh()
-            .label_style((FONT, LABEL))
-            .axis_desc_style((FONT, LABEL))
-            .x_label_formatter(&tidy)
-            .y_label_formatter(&tidy)
-            .x_desc("log time (s)")
-            .y_desc("share of ticks (%)")
-            .light_line_style(TRANSPARENT)
-            .draw()?;
+        let mut chart = time_chart(
+            &area,
+            data,
+            format!("who has the ball (world model), share of ticks per {}", bin_text(bin)),
+            100.0,
+            "share of ticks (%)",
+        )?;
         let mut rects = Vec::new();
         for (i, c) in counts.iter().enumerate() {
             let total: u32 = c.iter().sum();
@@ -520,22 +543,13 @@ fn detections(data: &LogData) -> Result<PlotBody, AnalyzerError> {
             .map(|(i, (id, _))| (format!("camera {id}"), SERIES[i % SERIES.len()]))
             .collect();
         let area = legend(root, &items)?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(format!("robots detected per frame, mean per {}", bin_text(bin)), (FONT, CAPTION))
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(44)
-            .build_cartesian_2d(time_range(data), 0.0..top)?;
-        chart
-            .configure_mesh()
-            .label_style((FONT, LABEL))
-            .axis_desc_style((FONT, LABEL))
-            .x_label_formatter(&tidy)
-            .y_label_formatter(&tidy)
-            .x_desc("log time (s)")
-            .y_desc("robots per frame")
-            .light_line_style(TRANSPARENT)
-            .draw()?;
+        let mut chart = time_chart(
+            &area,
+            data,
+            format!("robots detected per frame, mean per {}", bin_text(bin)),
+            top,
+            "robots per frame",
+        )?;
         for (i, (_, points)) in series.iter().enumerate() {
             let colour = SERIES[i % SERIES.len()];
             chart.draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?;
@@ -590,29 +604,13 @@ fn tracking(data: &LogData) -> Result<PlotBody, AnalyzerError> {
                 (format!("ball (median {:.1} mm)", quantile(&ball_all, 0.5)), SERIES[1]),
             ],
         )?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(
-                format!(
-                    "world model - truth at the tick, median per {} (axis cut at {} mm)",
-                    bin_text(bin),
-                    tidy(&top)
-                ),
-                (FONT, CAPTION),
-            )
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(50)
-            .build_cartesian_2d(time_range(data), 0.0..top)?;
-        chart
-            .configure_mesh()
-            .label_style((FONT, LABEL))
-            .axis_desc_style((FONT, LABEL))
-            .x_label_formatter(&tidy)
-            .y_label_formatter(&tidy)
-            .x_desc("log time (s)")
-            .y_desc("position error (mm)")
-            .light_line_style(TRANSPARENT)
-            .draw()?;
+        let mut chart = time_chart(
+            &area,
+            data,
+            format!("world model - truth at the tick, median per {} (axis cut at {} mm)", bin_text(bin), tidy(&top)),
+            top,
+            "position error (mm)",
+        )?;
         let clip = |p: &(f64, f64)| (p.0, p.1.min(top));
         chart.draw_series(LineSeries::new(robots.iter().map(clip), SERIES[0].stroke_width(2)))?;
         chart.draw_series(LineSeries::new(balls.iter().map(clip), SERIES[1].stroke_width(2)))?;
@@ -659,22 +657,8 @@ fn radio(data: &LogData) -> Result<PlotBody, AnalyzerError> {
                 (format!("packets lost ({total_lost})"), LOSS),
             ],
         )?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(format!("packets per second, per {}", bin_text(bin)), (FONT, CAPTION))
-            .margin(10)
-            .x_label_area_size(38)
-            .y_label_area_size(44)
-            .build_cartesian_2d(time_range(data), 0.0..top)?;
-        chart
-            .configure_mesh()
-            .label_style((FONT, LABEL))
-            .axis_desc_style((FONT, LABEL))
-            .x_label_formatter(&tidy)
-            .y_label_formatter(&tidy)
-            .x_desc("log time (s)")
-            .y_desc("packets per second")
-            .light_line_style(TRANSPARENT)
-            .draw()?;
+        let mut chart =
+            time_chart(&area, data, format!("packets per second, per {}", bin_text(bin)), top, "packets per second")?;
         chart.draw_series(lost.iter().enumerate().filter(|(i, c)| **c > 0 && kept(*i)).map(|(i, c)| {
             let x0 = i as f64 * bin;
             Rectangle::new([(x0, 0.0), (x0 + cover(i), rate(i, *c))], LOSS.filled())
