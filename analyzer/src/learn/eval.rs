@@ -154,6 +154,9 @@ pub fn curve_svg(points: &[CurvePoint], path: &Path) -> Result<(), AnalyzerError
             .configure_mesh()
             .x_desc("training matches per opponent style")
             .y_desc("goal difference per match (95 % CI)")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            // Rounding keeps a tick at zero from reading -0.0.
+            .y_label_formatter(&|y| format!("{:+.1}", (y * 10.0).round() / 10.0 + 0.0))
             .draw()
             .map_err(|e| draw(e.to_string()))?;
         chart
