@@ -66,6 +66,39 @@ pub fn pipeline_config(preset: &Preset, our_team: Team, seed: u64) -> PipelineCo
     config
 }
 
+/// `config` with the settings of a TOML file laid over it (`--config`): any subset of the pipeline's
+/// configuration, tables for its parts, e.g. `[ai]` `hysteresis = 0.1`. A key the configuration does
+/// not have is refused, naming it.
+pub fn overlay_config(config: &PipelineConfig, path: &std::path::Path) -> Result<PipelineConfig, RecorderError> {
+    let source = path.display().to_string();
+    let bad = |reason: String| RecorderError::Config { path: source.clone(), reason };
+    let text = std::fs::read_to_string(path).map_err(|e| RecorderError::io(&source, "read", e))?;
+    let overlay: serde_json::Value = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let mut merged = serde_json::to_value(config).map_err(|e| bad(e.to_string()))?;
+    overlay_value(&mut merged, &overlay, "").map_err(bad)?;
+    serde_json::from_value(merged).map_err(|e| bad(format!("{e}; the fields are those `wingers check --set` takes")))
+}
+
+fn overlay_value(into: &mut serde_json::Value, over: &serde_json::Value, at: &str) -> Result<(), String> {
+    match (into, over) {
+        (serde_json::Value::Object(into), serde_json::Value::Object(over)) => {
+            for (key, value) in over {
+                let path = if at.is_empty() { key.clone() } else { format!("{at}.{key}") };
+                let Some(slot) = into.get_mut(key) else {
+                    let known: Vec<&str> = into.keys().map(String::as_str).collect();
+                    return Err(format!("{path}: no such setting; here there are {}", known.join(", ")));
+                };
+                overlay_value(slot, value, &path)?;
+            }
+            Ok(())
+        }
+        (into, over) => {
+            *into = over.clone();
+            Ok(())
+        }
+    }
+}
+
 /// The colour calibration a rendered match's vision starts from: voted from the simulator's truth.
 pub fn match_calibration(preset: &Preset, seed: u64) -> ColourCalibration {
     auto_calibration(preset, &crate::sim::LightScenario::ALL, 3, seed)
@@ -427,5 +460,26 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
         goal_difference_ci95: (mean - 1.96 * se, mean + 1.96 * se),
         violations,
         first_shot_median_s: shots.get(shots.len() / 2).copied(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_file_overlays_the_settings_it_names_and_refuses_unknown_ones() {
+        let preset = Preset::load("small-2005").unwrap();
+        let base = pipeline_config(&preset, Team::Blue, 1);
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("team.toml");
+        std::fs::write(&file, "[ai]\nhysteresis = 0.25\n").unwrap();
+        let c = overlay_config(&base, &file).unwrap();
+        assert_eq!(c.ai.hysteresis, 0.25);
+        assert_eq!(serde_json::to_value(&c.planner).unwrap(), serde_json::to_value(&base.planner).unwrap());
+        std::fs::write(&file, "[ai]\nhysterisis = 0.25\n").unwrap();
+        let e = overlay_config(&base, &file).unwrap_err().to_string();
+        assert!(e.contains("team.toml") && e.contains("ai.hysterisis: no such setting"), "{e}");
+        assert!(e.contains("hysteresis"), "the known settings are listed: {e}");
     }
 }
