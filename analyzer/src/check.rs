@@ -14,7 +14,8 @@
 
 use crate::diff::{Pairing, Side, Tolerances, TopicCheck};
 use crate::{AnalyzerError, Divergence};
-use pipeline::{Message, Pipeline, PipelineConfig, TimeNs};
+use pipeline::vision::Vision;
+use pipeline::{Detections, Message, Pipeline, PipelineConfig, PipelineError, TimeNs};
 use recorder::{LOG_FORMAT_VERSION, LogEntry, LogMeta, LogReader, LogWriter, ReadOptions, RecorderError};
 use serde_json::Value;
 use std::fmt;
@@ -219,8 +220,10 @@ pub(crate) fn recorded(path: &str, meta: Option<&LogMeta>) -> Result<Result<Reco
     Ok(Ok(Recorded { meta: meta.clone(), rendered }))
 }
 
-/// The pipeline a log was played with, rebuilt from its metadata, with `edits` applied to its configuration.
-fn rebuild(path: &str, r: &Recorded, edits: &[(String, Value)]) -> Result<Pipeline, AnalyzerError> {
+/// The pipeline a log was played with, rebuilt from its metadata, with `edits` applied to its configuration,
+/// and for rendered frames its vision apart: check runs vision on a stage of its own and feeds the
+/// pipeline the detections, which is what [`Pipeline::on_frame`] does in one call.
+fn rebuild(path: &str, r: &Recorded, edits: &[(String, Value)]) -> Result<(Pipeline, Option<Vision>), AnalyzerError> {
     let bad = |reason: String| AnalyzerError::Metadata { path: path.to_owned(), reason };
     let text = &r.meta.extra["pipeline_config"];
     let mut value: Value =
@@ -239,7 +242,7 @@ fn rebuild(path: &str, r: &Recorded, edits: &[(String, Value)]) -> Result<Pipeli
         }
     })?;
     if !r.rendered {
-        return Ok(Pipeline::new(config));
+        return Ok((Pipeline::new(config), None));
     }
     if r.meta.calibration_toml.trim().is_empty() {
         return Err(bad(
@@ -250,7 +253,7 @@ fn rebuild(path: &str, r: &Recorded, edits: &[(String, Value)]) -> Result<Pipeli
     let preset = recorder::sim::Preset::from_toml(&r.meta.config_toml, &format!("{path}: metadata config"))?;
     let calibration = recorder::calibration::parse(&r.meta.calibration_toml, &format!("{path}: metadata calibration"))?;
     let vision = recorder::play::match_vision(&preset, &calibration)?;
-    Ok(Pipeline::with_vision(config, vision))
+    Ok((Pipeline::new(config), Some(vision)))
 }
 
 /// Sets a dotted field in a JSON object tree; the field must exist.
@@ -305,7 +308,7 @@ pub fn check_log(
             return Ok(report);
         }
     };
-    let mut pipeline = rebuild(&name, &r, &options.config_edits)?;
+    let (mut pipeline, vision) = rebuild(&name, &r, &options.config_edits)?;
     let writer = match &options.write {
         Some(out) => {
             let mut meta = r.meta.clone();
@@ -329,13 +332,23 @@ pub fn check_log(
         pairing.new_message(&topic, Side { receive_ns: entry.receive_ns, at, message: entry.message });
         Ok::<(), AnalyzerError>(())
     };
-    // Reading and decoding run on their own thread, a few hundred messages ahead of the pipeline.
+    // Reading and decoding run on their own thread, a few hundred messages ahead of the pipeline, and
+    // vision on frames on another: each frame's detections depend on the frame alone, so the stage that
+    // finds them can run ahead of the pipeline, which takes them in log order as it would from on_frame.
     let keep_truth = writer.is_some();
-    let (batches, receive) = std::sync::mpsc::sync_channel(8);
+    let (batches, read) = std::sync::mpsc::sync_channel(4);
     let warnings = std::thread::scope(|scope| -> Result<Vec<String>, AnalyzerError> {
         let ahead = scope.spawn(move || read_ahead(reader, keep_truth, batches));
+        let receive = match vision {
+            Some(vision) => {
+                let (seen, receive) = std::sync::mpsc::sync_channel(4);
+                scope.spawn(move || see_ahead(&vision, read, seen));
+                receive
+            }
+            None => read,
+        };
         for batch in receive {
-            for entry in batch {
+            for (entry, seen) in batch {
                 let entry = entry?;
                 let first = *first_ns.get_or_insert(entry.receive_ns);
                 last_ns = last_ns.max(entry.receive_ns);
@@ -367,7 +380,15 @@ pub fn check_log(
                     }
                     Message::CameraFrame(frame) => {
                         report.inputs += 1;
-                        let made = pipeline.on_frame(frame);
+                        let made = match seen {
+                            Some(made) => {
+                                if let Ok(d) = &made {
+                                    pipeline.on_detections(d);
+                                }
+                                made
+                            }
+                            None => pipeline.on_frame(frame),
+                        };
                         let at = format!("frame {}", frame.frame_seq);
                         write(&entry)?;
                         match made {
@@ -425,14 +446,22 @@ pub fn check_log(
 /// Messages in a batch handed from the reading thread to the pipeline.
 const BATCH: usize = 256;
 
+/// Payload bytes after which a batch goes out before it is full, so that the batches in flight hold a
+/// few dozen camera frames, not hundreds.
+const BATCH_BYTES: usize = 8 << 20;
+
+/// A message read and decoded, and for a camera frame the detections vision found in it, once found.
+type Fed = (Result<LogEntry, RecorderError>, Option<Result<Detections, PipelineError>>);
+
 /// Reads and decodes a log into `out` in batches; truth and timing are left undecoded unless `keep_truth`.
 /// Returns the reader's warnings (damage it read past).
 fn read_ahead<R: std::io::Read + std::io::Seek>(
     mut reader: LogReader<R>,
     keep_truth: bool,
-    out: std::sync::mpsc::SyncSender<Vec<Result<LogEntry, RecorderError>>>,
+    out: std::sync::mpsc::SyncSender<Vec<Fed>>,
 ) -> Vec<String> {
     let mut batch = Vec::with_capacity(BATCH);
+    let mut batch_bytes = 0;
     while let Some(raw) = reader.next_raw() {
         let item = match raw {
             Ok(raw) if !keep_truth && matches!(raw.channel.topic.as_str(), "/sim/truth" | "/timing") => continue,
@@ -443,14 +472,35 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
             },
             Err(e) => Err(e),
         };
-        batch.push(item);
+        if let Ok(LogEntry { message: Message::CameraFrame(frame), .. }) = &item {
+            batch_bytes += frame.data.len();
+        }
+        batch.push((item, None));
         // A closed channel means the check stopped early; reading stops with it.
-        if batch.len() == BATCH && out.send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))).is_err() {
-            return Vec::new();
+        if batch.len() == BATCH || batch_bytes >= BATCH_BYTES {
+            batch_bytes = 0;
+            if out.send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))).is_err() {
+                return Vec::new();
+            }
         }
     }
     let _ = out.send(batch);
     reader.warnings().iter().map(ToString::to_string).collect()
+}
+
+/// Runs vision on the camera frames of each batch from `read` and passes the batch on to `out`.
+fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: std::sync::mpsc::SyncSender<Vec<Fed>>) {
+    for mut batch in read {
+        for (entry, seen) in &mut batch {
+            if let Ok(LogEntry { message: Message::CameraFrame(frame), .. }) = entry {
+                *seen = Some(vision.process(frame));
+            }
+        }
+        // A closed channel means the check stopped early.
+        if out.send(batch).is_err() {
+            return;
+        }
+    }
 }
 
 /// Checks several logs in parallel (one log per task); results in the order of `paths`.

@@ -14,13 +14,29 @@ pub(crate) enum Item {
     Message { header: MessageHeader, data: Vec<u8> },
 }
 
+/// Chunks claiming up to this many uncompressed bytes are decompressed in one call (a wingers chunk is
+/// about 1 MiB); larger claims are streamed.
+const BULK_MAX_BYTES: u64 = 64 << 20;
+
 /// Reads the block's record from `src` and returns what it holds, in order.
 /// A chunk that fails its CRC or does not decompress is a `CorruptChunk`.
 pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block) -> Result<Vec<Item>, RecorderError> {
+    let record = read_block(src, path, block)?;
+    parse_block(&record, path, block)
+}
+
+/// Reads the block's record body from `src`: the part of [`load_block`] that needs the file.
+pub(crate) fn read_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block) -> Result<Vec<u8>, RecorderError> {
     let mut record = vec![0u8; block.body_len as usize];
     src.seek(SeekFrom::Start(block.offset + 9))
         .and_then(|_| src.read_exact(&mut record))
         .map_err(|e| RecorderError::io(path, format!("read the record at byte {} of", block.offset), e))?;
+    Ok(record)
+}
+
+/// What a block's record body holds, in order: the part of [`load_block`] that needs only its bytes
+/// (the CRC, zstd and the inner records), so it can run on another thread.
+pub(crate) fn parse_block(record: &[u8], path: &str, block: &Block) -> Result<Vec<Item>, RecorderError> {
     let corrupt = |reason: String| RecorderError::CorruptChunk {
         path: path.to_owned(),
         offset: block.offset,
@@ -31,7 +47,7 @@ pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block)
     match &block.kind {
         BlockKind::Message => {
             let mut items = Vec::with_capacity(1);
-            push_record(&mut items, records::op::MESSAGE, &record).map_err(|reason| RecorderError::BadRecord {
+            push_record(&mut items, records::op::MESSAGE, record).map_err(|reason| RecorderError::BadRecord {
                 path: path.to_owned(),
                 offset: block.offset,
                 reason,
@@ -39,13 +55,20 @@ pub(crate) fn load_block<R: Read + Seek>(src: &mut R, path: &str, block: &Block)
             Ok(items)
         }
         BlockKind::Chunk { .. } => {
-            let header = records::chunk(&record).map_err(|e| corrupt(format!("chunk header: {e}")))?;
+            let header = records::chunk(record).map_err(|e| corrupt(format!("chunk header: {e}")))?;
             let data = header.records;
             if header.uncompressed_size > MAX_RECORD_BYTES {
                 return Err(corrupt(format!("claims {} uncompressed bytes", header.uncompressed_size)));
             }
             let records = match header.compression.as_str() {
                 "" => data.to_vec(),
+                // A chunk of a sensible size is decompressed in one call straight into a buffer of the size
+                // its header claims (reserved, not written, so a false claim costs no memory), which spares the
+                // zeroing, regrowing and copying of a stream; a data block that would run past it fails.
+                "zstd" if header.uncompressed_size <= BULK_MAX_BYTES => {
+                    zstd::bulk::decompress(data, header.uncompressed_size as usize)
+                        .map_err(|e| corrupt(format!("zstd: {e}")))?
+                }
                 // Streamed, so memory follows what the data really holds, not what the header claims.
                 "zstd" => {
                     let mut out = Vec::new();

@@ -7,10 +7,10 @@
 //! truncated tail or a message that does not decode becomes a warning, and
 //! reading goes on with the rest.
 
-use super::block::{Item, load_block};
+use super::block::{Item, load_block, parse_block, read_block};
 use super::codec;
 use super::meta::{LogMeta, METADATA_NAME};
-use super::scan::{ChannelInfo, LogIndex, ScanEnd, SchemaInfo, scan};
+use super::scan::{BlockKind, ChannelInfo, LogIndex, ScanEnd, SchemaInfo, scan};
 use super::topics::VERSION_KEY;
 use super::writer::LogEntry;
 use crate::RecorderError;
@@ -116,6 +116,18 @@ impl Ord for Pending {
     }
 }
 
+/// Chunks of at least this many compressed bytes are decompressed ahead, on a thread of their own.
+const AHEAD_MIN_BYTES: u64 = 256 << 10;
+
+/// How many chunks are decompressed ahead at most: two keep both cores of a small machine busy.
+const AHEAD_CHUNKS: usize = 2;
+
+/// The next chunk, read from the file and being decompressed on a thread of its own.
+enum Ahead {
+    Running(std::thread::JoinHandle<Result<Vec<Item>, RecorderError>>),
+    Ready(Result<Vec<Item>, RecorderError>),
+}
+
 /// Reads a log's messages in log-time order.
 ///
 /// As an iterator it yields typed [`LogEntry`]s; `Err` items are messages
@@ -136,6 +148,8 @@ pub struct LogReader<R> {
     warned_channels: BTreeSet<u16>,
     stats: ReadStats,
     failed: bool,
+    /// Blocks loaded ahead, by rank, in rank order (see [`LogReader::load_ahead`]).
+    ahead: std::collections::VecDeque<(usize, Ahead)>,
 }
 
 impl LogReader<BufReader<File>> {
@@ -186,6 +200,7 @@ impl<R: Read + Seek> LogReader<R> {
             warned_channels: BTreeSet::new(),
             stats: ReadStats::default(),
             failed: false,
+            ahead: std::collections::VecDeque::new(),
         })
     }
 
@@ -224,7 +239,20 @@ impl<R: Read + Seek> LogReader<R> {
         self.next_rank += 1;
         let block = &self.index.blocks[self.order[rank]];
         let block_offset = block.offset;
-        let items = match load_block(&mut self.src, &self.path, block) {
+        let loaded = match self.ahead.front() {
+            Some((ahead_rank, _)) if *ahead_rank == rank => match self.ahead.pop_front().map(|(_, a)| a) {
+                Some(Ahead::Running(job)) => job.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+                Some(Ahead::Ready(loaded)) => loaded,
+                None => unreachable!("the front was just seen"),
+            },
+            _ => load_block(&mut self.src, &self.path, block),
+        };
+        // Keep the next AHEAD_CHUNKS chunks decompressing (or stop at the first that is not worth it).
+        let mut next = self.ahead.back().map_or(rank + 1, |(r, _)| r + 1);
+        while next <= rank + AHEAD_CHUNKS && self.load_ahead(next) {
+            next += 1;
+        }
+        let items = match loaded {
             Ok(items) => items,
             Err(e @ (RecorderError::CorruptChunk { .. } | RecorderError::BadRecord { .. })) => {
                 self.stats.blocks_corrupt += 1;
@@ -265,6 +293,38 @@ impl<R: Read + Seek> LogReader<R> {
             }
         }
         Ok(())
+    }
+
+    /// Reads the chunk of rank `rank` and starts its decompression on another thread, so that it runs
+    /// while the messages before it are handed out: a log of camera frames is mostly zstd work. Every
+    /// block in `order` is loaded in turn, so this reads nothing that would not be read, holds
+    /// [`AHEAD_CHUNKS`] chunks more at most, and its errors come out when the chunk's turn comes, as
+    /// they would.
+    /// Whether it did.
+    fn load_ahead(&mut self, rank: usize) -> bool {
+        let Some(&i) = self.order.get(rank) else { return false };
+        let block = &self.index.blocks[i];
+        // Only where the decompression outweighs handing the chunk to a thread and waiting for it to be
+        // scheduled: a chunk of camera frames, not the small chunks of a detection-level log.
+        if !matches!(block.kind, BlockKind::Chunk { compressed_bytes, .. } if compressed_bytes >= AHEAD_MIN_BYTES) {
+            return false;
+        }
+        let ahead = match read_block(&mut self.src, &self.path, block) {
+            Ok(record) => {
+                let (path, block) = (self.path.clone(), block.clone());
+                let job = std::thread::Builder::new()
+                    .name("log-chunk".into())
+                    .spawn(move || parse_block(&record, &path, &block));
+                match job {
+                    Ok(job) => Ahead::Running(job),
+                    // No thread to be had: the chunk is loaded when its turn comes, here.
+                    Err(_) => return false,
+                }
+            }
+            Err(e) => Ahead::Ready(Err(e)),
+        };
+        self.ahead.push_back((rank, ahead));
+        true
     }
 
     /// The next message in log-time order, undecoded.
