@@ -62,7 +62,56 @@ enum Command {
         /// Update the policy's success rates from the match as it is played.
         #[arg(long)]
         online: bool,
+        /// The viewer: spawn (a `rerun` viewer), connect[=URL], save=FILE.rrd, off, or auto (spawn when a
+        /// viewer and a display are there, else save LOG.rrd beside the log).
+        #[arg(long, default_value = "auto", value_name = "TARGET")]
+        rerun: recorder::viz::RerunTarget,
+        /// A real camera, v4l:/dev/videoN[@WIDTHxHEIGHT]; repeat for camera 1 and on (build with
+        /// --features v4l). The robots are then real: give --radio serial:PATH and --calibration.
+        #[arg(long = "camera", value_name = "v4l:DEVICE")]
+        cameras: Vec<recorder::camera::CameraSpec>,
+        /// The colour calibration vision starts from (a file from `wingers calibrate`); by default, for
+        /// rendered frames, one voted from the simulator's truth.
+        #[arg(long, value_name = "FILE.toml")]
+        calibration: Option<PathBuf>,
+        /// With real cameras and no referee: start the match running instead of halted.
+        #[arg(long, requires = "cameras")]
+        force_start: bool,
+        /// A TOML file of pipeline settings laid over the defaults (any subset, e.g. `[ai]` `hysteresis = 0.1`;
+        /// the fields `check --set` takes). It goes into the log, so check re-runs with it.
+        #[arg(long, value_name = "FILE.toml")]
+        config: Option<PathBuf>,
         /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stream a stored match to the rerun viewer, as it looked live.
+    Replay {
+        /// The log.
+        log: PathBuf,
+        /// The viewer: spawn, connect[=URL], save=FILE.rrd, or auto (spawn when a viewer and a display
+        /// are there, else save LOG.rrd beside the log).
+        #[arg(long, default_value = "auto", value_name = "TARGET")]
+        rerun: recorder::viz::RerunTarget,
+        /// Start at this log time (e.g. 30s).
+        #[arg(long, value_parser = parse_time)]
+        from: Option<TimeNs>,
+        /// End at this log time.
+        #[arg(long, value_parser = parse_time)]
+        to: Option<TimeNs>,
+        /// Match seconds per wall second.
+        #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
+        speed: f64,
+        /// As fast as the viewer takes it.
+        #[arg(long)]
+        max: bool,
+        /// Only this topic (as `wingers log info` lists them). Repeatable.
+        #[arg(long = "topic", value_name = "TOPIC")]
+        topics: Vec<String>,
+        /// Another log shown beside this one (e.g. the NEW.mcap of `check --write`), under `beside/`.
+        #[arg(long, value_name = "LOG")]
+        beside: Option<PathBuf>,
+        /// Print the report as JSON.
         #[arg(long)]
         json: bool,
     },
@@ -270,6 +319,9 @@ enum SimCommand {
         /// The log to write.
         #[arg(long, short)]
         out: PathBuf,
+        /// The viewer as well: spawn, connect[=URL], save=FILE.rrd, off, or auto (see `wingers play`).
+        #[arg(long, default_value = "off", value_name = "TARGET")]
+        rerun: recorder::viz::RerunTarget,
         /// Print the result as JSON.
         #[arg(long)]
         json: bool,
@@ -506,6 +558,25 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The per-stage budget of the live control path (vision, tracking, world, behaviours, planning,
+    /// radio) on a simulated match with rendered cameras.
+    Pipeline {
+        /// Field preset (small-2005: two cameras at 640x480, 60 fps).
+        #[arg(long, default_value = "small-2005")]
+        preset: String,
+        /// Match time to play.
+        #[arg(long, value_parser = parse_time, default_value = "10s")]
+        duration: TimeNs,
+        /// Lighting of the rendered frames.
+        #[arg(long, default_value = "uniform")]
+        scenario: recorder::sim::LightScenario,
+        /// Seed of the match.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Throughput of the log writer against the bare mcap writer and a plain file.
     Recorder {
         /// Seconds of match per run.
@@ -591,6 +662,27 @@ fn default_play_log() -> PathBuf {
     let year = yoe + era * 400 + i64::from(month <= 2);
     let (h, m, s) = (rest / 3600, rest / 60 % 60, rest % 60);
     PathBuf::from(format!("logs/local/play-{year:04}{month:02}{day:02}-{h:02}{m:02}{s:02}.mcap"))
+}
+
+/// Tells where the viewer stream went and, for a file, how to open it.
+fn say_where_the_viewer_went(target: &recorder::viz::RerunTarget) {
+    match target {
+        recorder::viz::RerunTarget::Save(file) => {
+            eprintln!("viewer stream saved to {}: open it with `rerun {}`", file.display(), file.display())
+        }
+        recorder::viz::RerunTarget::Off => {}
+        other => eprintln!("viewer stream sent ({other})"),
+    }
+}
+
+/// The viewer for a run that writes `log`, named after it; `None` when off.
+fn open_viewer(
+    target: &recorder::viz::RerunTarget,
+    log: &std::path::Path,
+    meta: &recorder::LogMeta,
+) -> Result<Option<recorder::viz::Viz>> {
+    let name = log.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "match".into());
+    Ok(recorder::viz::Viz::open(target, &name, recorder::viz::VizSetup::from_meta(meta))?)
 }
 
 fn meta(seed: u64) -> recorder::LogMeta {
@@ -1034,6 +1126,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             policy,
             online,
             out,
+            rerun,
             json,
         }) => {
             use recorder::play::{Match, MatchSetup};
@@ -1098,6 +1191,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 );
             }
             let writer = recorder::LogWriter::create(&out, &meta, recorder::WriterOptions::default())?;
+            let rerun = rerun.resolve(&out);
+            let mut viewer = open_viewer(&rerun, &out, &meta)?;
             let mut game = Match::new(setup)?;
             let total_s = duration.map(|d| d.as_secs_f64()).unwrap_or(2.0 * preset.half_duration_s + 5.0);
             let bar = progress(total_s as u64, "simulating");
@@ -1105,7 +1200,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let wall_start = std::time::Instant::now();
             // Lockstep runs a second of match per batch; real time paces every 10 ms.
             let batch_len = if realtime { TimeNs::from_millis(10) } else { TimeNs::from_secs(1) };
-            let mut sink = |entry| writer.write(entry);
+            let mut sink = |entry: recorder::LogEntry| -> Result<(), recorder::RecorderError> {
+                if let Some(viz) = viewer.as_mut() {
+                    viz.log(&entry)?;
+                }
+                writer.write(entry)
+            };
             while game.now() < until && !game.finished() {
                 let next = (game.now() + batch_len).min(until);
                 game.run_until(next, &mut sink)?;
@@ -1118,6 +1218,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 bar.set_position(game.now().as_secs_f64() as u64);
             }
             let report = writer.finish()?;
+            if let Some(viz) = viewer {
+                viz.finish()?;
+                say_where_the_viewer_went(&rerun);
+            }
             bar.finish_and_clear();
             let r = game.result();
             let result = serde_json::json!({
@@ -1159,8 +1263,16 @@ fn run(cli: Cli) -> Result<ExitCode> {
             log_queue,
             policy,
             online,
+            rerun,
+            cameras,
+            calibration,
+            force_start,
+            config,
             json,
         } => {
+            if !cameras.is_empty() && fast {
+                bail!("--fast plays lockstep in the simulator; real cameras play in real time (leave out --fast)");
+            }
             if !(0.0..=1.0).contains(&frame_drop) {
                 bail!("--frame-drop {frame_drop}: give a share from 0 to 1");
             }
@@ -1179,15 +1291,30 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 game.pipeline.ai.policy = p;
             }
             game.sim.frame_drop = frame_drop;
-            if vision == VisionMode::Rendered {
+            if let Some(file) = &config {
+                game.pipeline = recorder::play::overlay_config(&game.pipeline, file)?;
+            }
+            if vision == VisionMode::Rendered || !cameras.is_empty() {
                 game.sim.vision = None;
                 game.sim.frames = Some(scenario);
             }
-            let setup = recorder::live::LiveSetup::new(game, duration, radio);
+            let mut setup = recorder::live::LiveSetup::new(game, duration, radio);
+            if let Some(file) = &calibration {
+                setup.calibration = Some(recorder::calibration::load(file)?);
+            } else if !cameras.is_empty() {
+                bail!(
+                    "real cameras need a colour calibration: give --calibration FILE (made with `wingers calibrate`)"
+                );
+            }
+            setup.cameras = cameras.iter().map(ToString::to_string).collect();
+            // Opened before the log is made, so a camera that is not there costs no empty log.
+            let sources = cameras.iter().map(recorder::camera::open_source).collect::<Result<Vec<_>, _>>()?;
             let out = out.unwrap_or_else(default_play_log);
             let meta = setup.meta(meta(seed), !fast)?;
             let options = recorder::WriterOptions { queue_depth: log_queue, ..recorder::WriterOptions::default() };
             let writer = recorder::LogWriter::create(&out, &meta, options)?;
+            let rerun = rerun.resolve(&out);
+            let mut viewer = open_viewer(&rerun, &out, &meta)?;
             let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
             let on_ctrl_c = std::sync::Arc::clone(&stop);
             ctrlc::set_handler(move || on_ctrl_c.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -1195,15 +1322,31 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let summary = if fast {
                 let total_s = duration.map(|d| d.as_secs_f64()).unwrap_or(2.0 * setup.game.sim.preset.half_duration_s);
                 let bar = progress(total_s as u64, "playing");
-                let summary = recorder::live::play_lockstep(&setup, writer, &stop, &mut |t| {
+                let summary = recorder::live::play_lockstep(&setup, writer, viewer.as_mut(), &stop, &mut |t| {
                     bar.set_position(t.as_secs_f64() as u64)
                 })?;
+                if let Some(viz) = viewer
+                    && let Err(e) = viz.finish()
+                {
+                    eprintln!("viewer: {e}");
+                }
                 bar.finish_and_clear();
                 summary
             } else {
                 use std::io::{IsTerminal, Write};
                 let terminal = std::io::stderr().is_terminal();
-                let options = recorder::live::LiveOptions { stop, ..recorder::live::LiveOptions::default() };
+                let mut sinks: Vec<Box<dyn recorder::live::LiveSink>> = Vec::new();
+                if let Some(viz) = viewer {
+                    // A second of entries may wait for the viewer; beyond that they are dropped and counted.
+                    sinks.push(Box::new(recorder::viz::VizSink::start(viz, 2048)?));
+                }
+                let options = recorder::live::LiveOptions {
+                    stop,
+                    sinks,
+                    cameras: sources,
+                    start_command: force_start.then_some(pipeline::RefereeCommand::ForceStart),
+                    ..recorder::live::LiveOptions::default()
+                };
                 let summary = recorder::live::play_live(&setup, writer, options, &mut |status| {
                     if terminal {
                         eprint!("\r\x1b[2K{status}");
@@ -1220,8 +1363,30 @@ fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 print!("{summary}");
             }
+            say_where_the_viewer_went(&rerun);
             if let Some(e) = &summary.log_error {
                 bail!("the match was played but its log is incomplete: {e}");
+            }
+        }
+        Command::Replay { log, rerun, from, to, speed, max, topics, beside, json } => {
+            let options =
+                analyzer::ReplayOptions { from_ns: from, to_ns: to, speed: (!max).then_some(speed), topics, beside };
+            let report = analyzer::replay(&log, &rerun, &options)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                println!(
+                    "{}: {} entries ({} from beside) over {:.1} s of match in {:.1} s to {}",
+                    report.log,
+                    report.entries,
+                    report.beside_entries,
+                    report.match_time_s,
+                    report.wall_s,
+                    report.target
+                );
+                for w in &report.warnings {
+                    println!("  warning: {w}");
+                }
             }
         }
         Command::Calibrate { image, log, camera, time, preset, calibration } => {
@@ -1573,6 +1738,19 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         ratio
                     );
                 }
+            }
+        }
+        Command::Bench(BenchCommand::Pipeline { preset, duration, scenario, seed, json }) => {
+            let preset = recorder::sim::Preset::load(&preset)?;
+            let spec = recorder::pipeline_bench::PipelineBenchSpec { preset, duration, scenario, seed };
+            let bar = progress(duration.as_secs_f64().ceil() as u64, "playing");
+            let report =
+                recorder::pipeline_bench::bench_pipeline(&spec, &mut |t| bar.set_position(t.as_secs_f64() as u64))?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{report}");
             }
         }
         Command::Bench(BenchCommand::Planner { scenarios, seed, json }) => {

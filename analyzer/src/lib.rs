@@ -41,6 +41,7 @@ mod error;
 mod export;
 mod info;
 pub mod learn;
+mod replay;
 mod report;
 
 pub use bless::{BlessReport, bless_log, diff_logs};
@@ -49,4 +50,5 @@ pub use diff::{Divergence, FieldDiff, Tolerances, TopicCheck, family_key, first_
 pub use error::AnalyzerError;
 pub use export::{ExportFormat, ExportOptions, ExportReport, export};
 pub use info::{LatencySummary, LogInfo, TopicInfo, log_info};
+pub use replay::{ReplayOptions, ReplayReport, replay};
 pub use report::{ReportSummary, ReportedLog, report};
