@@ -444,3 +444,37 @@ fn fuzz_overflow_chunk_records_length_is_damage_not_a_panic() {
         assert!(!reader.warnings().is_empty(), "a damaged file reads with warnings");
     }
 }
+
+/// Chunks of camera frames are decompressed ahead on other threads; a corrupt one among them must
+/// still be skipped at its own turn, with its warning, and everything around it read in order.
+#[test]
+fn a_corrupt_chunk_among_those_read_ahead_is_skipped_at_its_turn() {
+    let (dir, path) = tmp();
+    let spec = SampleSpec { duration: Some(TimeNs::from_millis(300)), ..Default::default() };
+    let written = sorted_by_receive(SampleStream::new(spec).collect());
+    write_log(&path, written.clone(), WriterOptions::default());
+    let (read, warnings) = read_all(&path, ReadOptions::default());
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_same(&read, &written);
+
+    let blocks = LogReader::open(&path, ReadOptions::default()).unwrap().index().blocks.clone();
+    let big = |b: &recorder::Block| matches!(b.kind, recorder::BlockKind::Chunk { compressed_bytes, .. } if compressed_bytes >= 256 << 10);
+    assert!(blocks.iter().filter(|b| big(b)).count() >= 6, "frames make chunks worth reading ahead");
+    let victim = blocks.iter().filter(|b| big(b)).nth(3).unwrap().clone();
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[(victim.offset + victim.body_len / 2) as usize] ^= 0x55;
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+
+    let mut reader = LogReader::open(&bad, ReadOptions::default()).unwrap();
+    let read: Vec<LogEntry> = reader.by_ref().map(|e| e.unwrap()).collect();
+    assert_eq!(reader.stats().blocks_corrupt, 1);
+    assert_eq!(reader.warnings().len(), 1);
+    assert!(reader.warnings()[0].to_string().contains(&format!("chunk at byte {}", victim.offset)));
+    // What is read is what was written, in order, less the corrupt chunk's messages.
+    let mut rest = written.iter();
+    for entry in &read {
+        assert!(rest.any(|w| w == entry), "a message out of order or changed at {:?}", entry.receive_ns);
+    }
+    assert!(read.len() < written.len() && read.len() > written.len() / 2);
+}
