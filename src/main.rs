@@ -66,7 +66,7 @@ enum Command {
         /// viewer and a display are there, else save LOG.rrd beside the log).
         #[arg(long, default_value = "auto", value_name = "TARGET")]
         rerun: recorder::viz::RerunTarget,
-        /// A real camera, v4l:/dev/videoN[@WIDTHxHEIGHT]; repeat for camera 1 and on (build with
+        /// A real camera, `v4l:/dev/videoN[@WIDTHxHEIGHT]`; repeat for camera 1 and on (build with
         /// --features v4l). The robots are then real: give --radio serial:PATH and --calibration.
         #[arg(long = "camera", value_name = "v4l:DEVICE")]
         cameras: Vec<recorder::camera::CameraSpec>,
