@@ -650,9 +650,9 @@ fn p(x_mm: f64, y_mm: f64) -> [f32; 2] {
     [x_mm as f32, -y_mm as f32]
 }
 
-/// A vector in field millimetres, as drawn.
+/// A vector in field millimetres, as drawn (flipped as points are).
 fn v(x_mm: f64, y_mm: f64) -> [f32; 2] {
-    [x_mm as f32, -y_mm as f32]
+    p(x_mm, y_mm)
 }
 
 const BALL: rerun::Color = rerun::Color(rerun::datatypes::Rgba32(0xff8c00ff));

@@ -178,6 +178,12 @@ fn time_chart<'a, 'b>(
     Ok(chart)
 }
 
+/// The width of a time bin for this log, seconds, and how many bins cover it.
+fn time_bins(data: &LogData) -> (f64, usize) {
+    let bin = bin_s(data.duration_s());
+    (bin, (data.duration_s() / bin).floor() as usize + 1)
+}
+
 fn time_range(data: &LogData) -> std::ops::Range<f64> {
     0.0..data.duration_s().max(1.0)
 }
@@ -273,8 +279,7 @@ fn possession(data: &LogData) -> Result<PlotBody, AnalyzerError> {
     if data.possession.is_empty() {
         return Ok(PlotBody::Empty("no /world messages in this log, so no possession".to_owned()));
     }
-    let bin = bin_s(data.duration_s());
-    let bins = (data.duration_s() / bin).floor() as usize + 1;
+    let (bin, bins) = time_bins(data);
     let mut counts = vec![[0u32; 4]; bins];
     for (t_s, holder) in &data.possession {
         let i = ((t_s / bin) as usize).min(bins - 1);
@@ -518,8 +523,7 @@ fn detections(data: &LogData) -> Result<PlotBody, AnalyzerError> {
     if data.cameras.is_empty() {
         return Ok(PlotBody::Empty("no /camera/N/detections messages in this log".to_owned()));
     }
-    let bin = bin_s(data.duration_s());
-    let bins = (data.duration_s() / bin).floor() as usize + 1;
+    let (bin, bins) = time_bins(data);
     let per_bin = |robots_at: &[(f64, u32)]| -> Vec<(f64, f64)> {
         let mut sums = vec![(0u64, 0u64); bins];
         for (t_s, robots) in robots_at {
@@ -568,8 +572,7 @@ fn tracking(data: &LogData) -> Result<PlotBody, AnalyzerError> {
     if data.tracking.is_empty() {
         return Ok(PlotBody::Empty("no /world message at the time of a /sim/truth message to compare".to_owned()));
     }
-    let bin = bin_s(data.duration_s());
-    let bins = (data.duration_s() / bin).floor() as usize + 1;
+    let (bin, bins) = time_bins(data);
     let mut robot_bins = vec![Vec::new(); bins];
     let mut ball_bins = vec![Vec::new(); bins];
     for e in &data.tracking {
@@ -623,8 +626,7 @@ fn radio(data: &LogData) -> Result<PlotBody, AnalyzerError> {
     if data.radio.is_empty() {
         return Ok(PlotBody::Empty("no /radio/tx messages in this log (our pipeline sent nothing)".to_owned()));
     }
-    let bin = bin_s(data.duration_s());
-    let bins = (data.duration_s() / bin).floor() as usize + 1;
+    let (bin, bins) = time_bins(data);
     let mut sent = vec![0u64; bins];
     let mut lost = vec![0u64; bins];
     for p in &data.radio {
