@@ -367,7 +367,10 @@ pub fn adaptive_blobs(
         let saturation = f64::from(sat_sum / count) / 255.0;
         let cell = HsvCell::of(hue_deg, saturation, value);
         let drawn = table.get(cell);
-        blob.label = if drawn != NO_LABEL { drawn } else { nearest.get(cell) };
+        let label = if drawn != NO_LABEL { drawn } else { nearest.get(cell) };
+        // Background colours never start a blob, so an average that lands on one (a blob half in
+        // shadow, a cell the field shares) keeps the label the blob started from.
+        blob.label = if label == NO_LABEL || hsv_lut.background[usize::from(label)] { first_label } else { label };
         blobs.push(blob);
     }
     sort_blobs(&mut blobs);

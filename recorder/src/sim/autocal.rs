@@ -86,10 +86,23 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
                 {
                     votes.vote(&frame, p, preset.ball.radius_mm * px_per_mm * 0.5, 0);
                 }
-                // A coarse grid of the empty field: carpet and lines.
+                // A coarse grid of the empty field: carpet and lines, away from the robots and the ball,
+                // so that their colours are never counted as the field's.
+                let mut occupied: Vec<((f64, f64), f64)> = Vec::new();
+                for r in &truth.robots {
+                    if let Some(p) = cam.project([r.x_mm, r.y_mm, z]) {
+                        occupied.push((p, (preset.robot.radius_mm + 30.0) * px_per_mm));
+                    }
+                }
+                if let Some(p) = cam.project([truth.ball.x_mm, truth.ball.y_mm, truth.ball.z_mm]) {
+                    occupied.push((p, (preset.ball.radius_mm + 30.0) * px_per_mm));
+                }
                 for gy in (3..frame.height_px).step_by(6) {
                     for gx in (3..frame.width_px).step_by(6) {
-                        votes.vote(&frame, (f64::from(gx), f64::from(gy)), 0.5, 5);
+                        let at = (f64::from(gx), f64::from(gy));
+                        if occupied.iter().all(|(p, r)| (p.0 - at.0).hypot(p.1 - at.1) > *r) {
+                            votes.vote(&frame, at, 0.5, 5);
+                        }
                     }
                 }
             }
@@ -123,6 +136,26 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
             }
         }
     }
+    // A colour in shadow or brighter light keeps its hue and saturation and changes value, as a
+    // person drawing a region would stretch it: each drawn cell claims the cells below it down to
+    // 45 % of its value and above it up to 130 %, until the background or another colour shows.
+    let mut shaded = grown.clone();
+    for (cell, &label) in &drawn {
+        let floor = (u16::from(cell.value) * 45 / 100) as u8;
+        let ceiling = (u16::from(cell.value) * 130 / 100).min(63) as u8;
+        let mut stretch = |values: &mut dyn Iterator<Item = u8>| {
+            for value in values {
+                let next = HsvCell { value, ..*cell };
+                if background(&next) || grown.get(&next).is_some_and(|&l| l != label) {
+                    break;
+                }
+                shaded.entry(next).or_insert(label);
+            }
+        };
+        stretch(&mut (floor..cell.value).rev());
+        stretch(&mut (cell.value + 1..=ceiling));
+    }
+    let grown = shaded;
     cal.cells = grown.into_iter().map(|(cell, label)| (cell, LABELS[label].to_owned())).collect();
     // Cells the background fills, and no colour claims, are the field's own:
     // greyish ones the lines (white) or the robot tops (black), the rest carpet.
