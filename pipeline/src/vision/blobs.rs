@@ -377,6 +377,117 @@ pub fn adaptive_blobs(
     blobs
 }
 
+/// A blob grown in a ring, with its average colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RingBlob {
+    /// Its pixels; the label is left for the caller to choose.
+    pub stats: BlobStats,
+    /// Average hue in degrees, saturation and value (0–1).
+    pub hsv: (f64, f64, f64),
+}
+
+/// Blobs grown inside the ring `inner_px..outer_px` around `centre_px`, from any saturated pixel and
+/// joined by closeness to the running average alone, whatever the table says of the pixels.
+///
+/// This is the second look at a robot top whose team dot was found but whose markers were not: in
+/// deep shadow a green marker takes the colour of lit carpet, so the table calls it background and
+/// the main finder neither seeds it nor grows through it. On the top, though, the markers are the
+/// only saturated colour, and the ring keeps the growth off the carpet around the robot.
+pub fn ring_blobs(
+    rgb: &[u8],
+    width_px: usize,
+    hsv_lut: &HsvLut,
+    centre_px: (f64, f64),
+    inner_px: f64,
+    outer_px: f64,
+    limits: &GrowLimits,
+) -> Vec<RingBlob> {
+    let ring_ok = outer_px > inner_px && centre_px.0.is_finite() && centre_px.1.is_finite();
+    if width_px == 0 || !ring_ok {
+        return Vec::new();
+    }
+    let height = rgb.len() / (3 * width_px);
+    let x0 = (centre_px.0 - outer_px).floor().max(0.0) as usize;
+    let y0 = (centre_px.1 - outer_px).floor().max(0.0) as usize;
+    let x1 = ((centre_px.0 + outer_px).ceil().max(0.0) as usize).min(width_px);
+    let y1 = ((centre_px.1 + outer_px).ceil().max(0.0) as usize).min(height);
+    if x0 >= x1 || y0 >= y1 {
+        return Vec::new();
+    }
+    let bw = x1 - x0;
+    let in_ring = |x: usize, y: usize| {
+        let d = (x as f64 + 0.5 - centre_px.0).hypot(y as f64 + 0.5 - centre_px.1);
+        d >= inner_px && d <= outer_px
+    };
+    let min_sat = (limits.min_saturation * 255.0) as u8;
+    let max_dv = (limits.max_value_diff * 255.0) as i32;
+    let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
+    let cos_max2 = cos_max * cos_max;
+    let mut taken = vec![false; bw * (y1 - y0)];
+    let mut stack: Vec<(usize, usize)> = Vec::new();
+    let mut out = Vec::new();
+    for sy in y0..y1 {
+        for sx in x0..x1 {
+            let k = (sy - y0) * bw + (sx - x0);
+            if taken[k] || !in_ring(sx, sy) {
+                continue;
+            }
+            let i = sy * width_px + sx;
+            if hsv_lut.get(&rgb[i * 3..i * 3 + 3])[2] < min_sat {
+                continue;
+            }
+            taken[k] = true;
+            let mut blob = BlobStats::new(NO_LABEL, sx as u32, sy as u32);
+            let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            stack.clear();
+            stack.push((sx, sy));
+            while let Some((x, y)) = stack.pop() {
+                let px = hsv_lut.get(&rgb[(y * width_px + x) * 3..(y * width_px + x) * 3 + 3]);
+                blob.add(x as u32, y as u32);
+                let [c, s] = hsv_lut.hue_vec[usize::from(px[1])];
+                hue_x += c;
+                hue_y += s;
+                value_sum += f32::from(px[3]);
+                sat_sum += f32::from(px[2]);
+                let mean_len2 = hue_x * hue_x + hue_y * hue_y;
+                let avg_value = (value_sum / blob.area_px as f32) as i32;
+                let neighbours = [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)];
+                for (nx, ny) in neighbours {
+                    if nx < x0 || nx >= x1 || ny < y0 || ny >= y1 {
+                        continue;
+                    }
+                    let nk = (ny - y0) * bw + (nx - x0);
+                    if taken[nk] || !in_ring(nx, ny) {
+                        continue;
+                    }
+                    let j = ny * width_px + nx;
+                    let q = hsv_lut.get(&rgb[j * 3..j * 3 + 3]);
+                    if q[2] < min_sat {
+                        continue;
+                    }
+                    let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
+                    let along = qc * hue_x + qs * hue_y;
+                    if along > 0.0
+                        && along * along >= cos_max2 * mean_len2
+                        && (i32::from(q[3]) - avg_value).abs() <= max_dv
+                    {
+                        taken[nk] = true;
+                        stack.push((nx, ny));
+                    }
+                }
+            }
+            if blob.area_px < limits.min_area_px {
+                continue;
+            }
+            let count = blob.area_px as f32;
+            let hue_deg = f64::from((libm::atan2f(hue_y, hue_x).to_degrees()).rem_euclid(360.0));
+            let hsv = (hue_deg, f64::from(sat_sum / count) / 255.0, f64::from(value_sum / count) / 255.0);
+            out.push(RingBlob { stats: blob, hsv });
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -453,6 +564,29 @@ mod tests {
         assert_eq!(ball.len(), 1, "{grown:?}");
         assert_eq!(ball[0].area_px, 300, "the running average carries the blob into the shadow");
         assert_eq!(ball[0].bbox_px, [5, 5, 34, 14]);
+    }
+
+    #[test]
+    fn ring_blobs_find_a_marker_the_table_does_not_seed_and_stay_off_the_carpet() {
+        let t = tables();
+        // A black robot top (a 30-pixel square) on carpet, a deep-shadow green marker on it (the
+        // colour of lit carpet, which no drawn region holds), and carpet just outside the ring.
+        let (w, h) = (60, 60);
+        let top = [22, 22, 24];
+        let dark_green = [35, 112, 37];
+        let px = image(w, h, &[([15, 15, 45, 45], top), ([36, 28, 40, 32], dark_green)]);
+        let adaptive = adaptive_blobs(&px, w, &t.hsv, &t.table, &t.nearest, &GrowLimits::default());
+        assert!(adaptive.is_empty(), "the table seeds nothing here: {adaptive:?}");
+        let found = ring_blobs(&px, w, &t.hsv, (30.0, 30.0), 4.0, 13.0, &GrowLimits::default());
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(found[0].stats.area_px, 16);
+        assert_eq!(found[0].stats.centroid_px(), (38.0, 30.0));
+        let (hue, _, value) = found[0].hsv;
+        assert!((hue - 121.6).abs() < 3.0 && (value - 0.44).abs() < 0.02, "{:?}", found[0].hsv);
+        // A ring reaching past the top takes in carpet too: the ring is what keeps it off.
+        let wide = ring_blobs(&px, w, &t.hsv, (30.0, 30.0), 4.0, 25.0, &GrowLimits::default());
+        assert!(wide.iter().any(|b| b.stats.area_px > 100), "{wide:?}");
+        assert!(ring_blobs(&px, w, &t.hsv, (f64::NAN, 30.0), 4.0, 13.0, &GrowLimits::default()).is_empty());
     }
 
     #[test]

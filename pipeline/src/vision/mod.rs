@@ -13,7 +13,7 @@ mod patterns;
 mod pipeline;
 mod ssl_vision;
 
-pub use blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs};
+pub use blobs::{BlobStats, GrowLimits, HsvLut, RingBlob, adaptive_blobs, lut_blobs, ring_blobs};
 pub use calibrate::{Calibration, find_calibration_dots, tsai_coplanar, tsai_two_heights};
 pub use colour::{
     ColourCalibration, ColourLabel, HsvCell, HsvRegion, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut,

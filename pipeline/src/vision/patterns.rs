@@ -1,7 +1,7 @@
 //! From blobs to robots and balls: pattern matching and ball selection.
 //!
 //! A team dot with four marker blobs around it at the layout's distance is a
-//! robot. The widest angular gap between neighbouring markers is the front
+//! robot (of more candidates, the four that fit the layout best). The widest angular gap between neighbouring markers is the front
 //! (the layout puts the front pair furthest apart), which gives the heading
 //! roughly; the circular mean of every marker's offset from its layout angle
 //! then refines it, and the markers' colours in layout order give the id.
@@ -73,6 +73,27 @@ fn wrap(a: f64) -> f64 {
     if w <= -std::f64::consts::PI { w + t } else { w }
 }
 
+/// How four markers (angle from the dot, distance, pink) fit the layout: the summed angular
+/// residual, the heading and the colours in layout order.
+fn fit_markers(mut around: Vec<(f64, f64, bool)>, layout: &PatternLayout) -> (f64, f64, [bool; 4]) {
+    around.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The front is the widest gap between neighbours.
+    let gap = |i: usize| wrap(around[(i + 1) % 4].0 - around[i].0).rem_euclid(std::f64::consts::TAU);
+    let widest = (0..4).max_by(|&a, &b| gap(a).total_cmp(&gap(b))).unwrap_or(0);
+    let rough = wrap(around[widest].0 + gap(widest) / 2.0);
+    // Markers counter-clockwise from the front: front-left is just past the gap.
+    let ordered: Vec<(f64, f64, bool)> = (0..4).map(|k| around[(widest + 1 + k) % 4]).collect();
+    let (mut sx, mut sy) = (0.0, 0.0);
+    let mut residual = 0.0;
+    for (k, m) in ordered.iter().enumerate() {
+        let offset = wrap(m.0 - layout.markers[k].angle_rad);
+        sx += libm::cos(offset);
+        sy += libm::sin(offset);
+        residual += wrap(m.0 - (rough + layout.markers[k].angle_rad)).abs();
+    }
+    (residual, libm::atan2(sy, sx), std::array::from_fn(|k| ordered[k].2))
+}
+
 /// Robots and balls seen by `camera` in `blobs`, with the blobs as messages.
 pub fn match_patterns(
     blobs: &[BlobStats],
@@ -101,7 +122,7 @@ pub fn match_patterns(
         }
         let Some(centre) = at_height(dot, limits.robot_height_mm) else { continue };
         let layout_mm = layout.markers[0].distance_mm;
-        let mut around: Vec<(f64, f64, bool)> = markers
+        let around: Vec<(f64, f64, bool)> = markers
             .iter()
             .filter_map(|(p, pink)| {
                 let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
@@ -109,26 +130,22 @@ pub fn match_patterns(
                 ((d - layout_mm).abs() <= limits.marker_distance_tolerance_mm).then(|| (libm::atan2(dy, dx), d, *pink))
             })
             .collect();
-        if around.len() != 4 {
+        // Four markers, or the four of a few candidates that fit the layout best (a patch of carpet
+        // beside the flat front, say, can pass for a fifth).
+        if !(4..=7).contains(&around.len()) {
             continue;
         }
-        around.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // The front is the widest gap between neighbours.
-        let gap = |i: usize| wrap(around[(i + 1) % 4].0 - around[i].0).rem_euclid(std::f64::consts::TAU);
-        let widest = (0..4).max_by(|&a, &b| gap(a).total_cmp(&gap(b))).unwrap_or(0);
-        let rough = wrap(around[widest].0 + gap(widest) / 2.0);
-        // Markers counter-clockwise from the front: front-left is just past the gap.
-        let ordered: Vec<(f64, f64, bool)> = (0..4).map(|k| around[(widest + 1 + k) % 4]).collect();
-        let (mut sx, mut sy) = (0.0, 0.0);
-        let mut residual = 0.0;
-        for (k, m) in ordered.iter().enumerate() {
-            let offset = wrap(m.0 - layout.markers[k].angle_rad);
-            sx += libm::cos(offset);
-            sy += libm::sin(offset);
-            residual += wrap(m.0 - (rough + layout.markers[k].angle_rad)).abs();
-        }
-        let heading_rad = libm::atan2(sy, sx);
-        let pink: [bool; 4] = std::array::from_fn(|k| ordered[k].2);
+        let n = around.len();
+        let Some((residual, heading_rad, pink)) = (0u32..1 << n)
+            .filter(|m| m.count_ones() == 4)
+            .map(|m| {
+                let four: Vec<(f64, f64, bool)> = (0..n).filter(|i| m >> i & 1 != 0).map(|i| around[i]).collect();
+                fit_markers(four, layout)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+        else {
+            continue;
+        };
         let Some(robot_id) = layout.id_of(pink) else { continue };
         let (u, v) = dot.centroid_px();
         robots.push(RobotDetection {
@@ -185,4 +202,46 @@ pub fn match_patterns(
         })
         .collect();
     (blobs_out, robots, balls)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The markers of `id` seen from the dot of a robot heading `heading_rad`: (angle, distance, pink).
+    fn markers(layout: &PatternLayout, id: usize, heading_rad: f64) -> Vec<(f64, f64, bool)> {
+        layout
+            .markers
+            .iter()
+            .zip(layout.pink[id])
+            .map(|(m, pink)| (wrap(heading_rad + m.angle_rad), m.distance_mm, pink))
+            .collect()
+    }
+
+    #[test]
+    fn four_markers_give_the_heading_and_the_colours() {
+        let layout = PatternLayout::standard();
+        for (id, heading) in [(0usize, 0.0), (5, 1.0), (11, -2.5), (15, 3.1)] {
+            let (residual, heading_rad, pink) = fit_markers(markers(&layout, id, heading), &layout);
+            assert!(residual < 1e-9, "id {id}: {residual}");
+            assert!(wrap(heading_rad - heading).abs() < 1e-9, "id {id}: {heading_rad} for {heading}");
+            assert_eq!(layout.id_of(pink), Some(id as u8));
+        }
+    }
+
+    #[test]
+    fn a_fifth_candidate_in_the_front_gap_fits_worse_than_the_true_four() {
+        let layout = PatternLayout::standard();
+        let mut five = markers(&layout, 6, 0.7);
+        // Carpet beside the flat front, found as a green blob.
+        five.push((0.7, 78.0, false));
+        let best = (0u32..32)
+            .filter(|m| m.count_ones() == 4)
+            .map(|m| fit_markers((0..5).filter(|i| m >> i & 1 != 0).map(|i| five[i]).collect(), &layout))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap();
+        assert!(best.0 < 1e-9);
+        assert!(wrap(best.1 - 0.7).abs() < 1e-9);
+        assert_eq!(layout.id_of(best.2), Some(6));
+    }
 }

@@ -1,7 +1,7 @@
 //! One camera's vision: a frame in, detections out.
 
-use super::blobs::{GrowLimits, HsvLut, adaptive_blobs, lut_blobs};
-use super::colour::{ColourCalibration, HsvTable, NearestRegionTable, RgbLut};
+use super::blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs, ring_blobs};
+use super::colour::{ColourCalibration, HsvCell, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut};
 use super::patterns::{MatchLimits, PatternLabels, match_patterns};
 use crate::{CameraFrame, CameraModel, Detections, PatternLayout, PipelineError, PixelFormat};
 
@@ -22,6 +22,9 @@ pub struct Vision {
     nearest: NearestRegionTable,
     hsv: HsvLut,
     labels: PatternLabels,
+    /// Circular mean hue of the cells drawn pink and green, degrees: how a marker found by the
+    /// second look is told pink from green when its average colour has no marker label.
+    marker_hues_deg: [(LabelId, f64); 2],
     cameras: Vec<CameraModel>,
     layout: PatternLayout,
     /// Growth limits of the adaptive finder.
@@ -44,12 +47,22 @@ impl Vision {
         let nearest = NearestRegionTable::build(&table);
         let hsv = HsvLut::build(&table);
         let labels = PatternLabels::from_table(&table)?;
+        let mean_hue = |label: LabelId| {
+            let (x, y) =
+                table.defined_cells().iter().filter(|(_, l)| *l == label).fold((0.0, 0.0), |(x, y), (c, _)| {
+                    let a = (f64::from(c.hue) + 0.5) / 64.0 * std::f64::consts::TAU;
+                    (x + libm::cos(a), y + libm::sin(a))
+                });
+            libm::atan2(y, x).to_degrees().rem_euclid(360.0)
+        };
+        let marker_hues_deg = [(labels.pink, mean_hue(labels.pink)), (labels.green, mean_hue(labels.green))];
         Ok(Vision {
             table,
             lut,
             nearest,
             hsv,
             labels,
+            marker_hues_deg,
             cameras,
             layout,
             grow: GrowLimits::default(),
@@ -95,8 +108,15 @@ impl Vision {
             BlobMode::Adaptive => adaptive_blobs(&frame.data, w, &self.hsv, &self.table, &self.nearest, &self.grow),
             BlobMode::LookupTable => lut_blobs(&frame.data, w, &self.lut, self.grow.min_area_px),
         };
-        let (blobs, robots, balls) =
+        let (mut blobs_out, mut robots, mut balls) =
             match_patterns(&blobs, camera, &self.table, self.labels, &self.layout, &self.matching);
+        if self.mode == BlobMode::Adaptive
+            && let Some(again) = self.second_look(&frame.data, w, camera, &blobs, &robots)
+        {
+            (blobs_out, robots, balls) =
+                match_patterns(&again, camera, &self.table, self.labels, &self.layout, &self.matching);
+        }
+        let blobs = blobs_out;
         Ok(Detections {
             camera_id: frame.camera_id,
             frame_seq: frame.frame_seq,
@@ -105,5 +125,79 @@ impl Vision {
             robots,
             balls,
         })
+    }
+
+    /// The blobs again, with the markers regrown in a ring around each team dot that no robot
+    /// came of (see [`ring_blobs`]); `None` when every dot gave a robot.
+    fn second_look(
+        &self,
+        rgb: &[u8],
+        width_px: usize,
+        camera: &CameraModel,
+        blobs: &[BlobStats],
+        robots: &[crate::RobotDetection],
+    ) -> Option<Vec<BlobStats>> {
+        let l = self.labels;
+        let h = self.matching.robot_height_mm;
+        let layout = &self.layout;
+        let distance_mm = layout.markers[0].distance_mm;
+        // Between the dot's rim and the markers' inner edge, and just past their outer edge.
+        let inner_mm = 0.5 * (layout.team_dot_radius_mm + distance_mm - layout.marker_radius_mm);
+        let outer_mm = distance_mm + layout.marker_radius_mm + 3.0;
+        let mut rings: Vec<((f64, f64), f64, Vec<BlobStats>)> = Vec::new();
+        for dot in blobs.iter().filter(|b| b.label == l.blue || b.label == l.yellow) {
+            let c = dot.centroid_px();
+            if robots.iter().any(|r| (r.image_x_px - c.0).hypot(r.image_y_px - c.1) < 1.0) {
+                continue;
+            }
+            let Some(p) = camera.unproject(c, h) else { continue };
+            // The image scale around the dot, least and most over four directions, so the ring
+            // stays on the robot top wherever it is in the image.
+            let scales: Vec<f64> = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]
+                .iter()
+                .filter_map(|d| camera.project([p[0] + 100.0 * d[0], p[1] + 100.0 * d[1], h]))
+                .map(|q| (q.0 - c.0).hypot(q.1 - c.1) / 100.0)
+                .collect();
+            if scales.len() < 4 {
+                continue;
+            }
+            let (least, most) = scales.iter().fold((f64::INFINITY, 0.0f64), |(a, b), s| (a.min(*s), b.max(*s)));
+            let (inner_px, outer_px) = (inner_mm * most, outer_mm * least);
+            let found = ring_blobs(rgb, width_px, &self.hsv, c, inner_px, outer_px, &self.grow)
+                .into_iter()
+                .map(|rb| {
+                    let mut b = rb.stats;
+                    let (hue, sat, value) = rb.hsv;
+                    let drawn = self.table.get(HsvCell::of(hue, sat, value));
+                    b.label = if drawn == l.pink || drawn == l.green {
+                        drawn
+                    } else {
+                        let off = |m: f64| (hue - m + 540.0).rem_euclid(360.0) - 180.0;
+                        let [(a, ha), (b2, hb)] = self.marker_hues_deg;
+                        if off(ha).abs() <= off(hb).abs() { a } else { b2 }
+                    };
+                    b
+                })
+                .filter(|b| b.label != NO_LABEL)
+                .collect();
+            rings.push((c, outer_px, found));
+        }
+        if rings.is_empty() {
+            return None;
+        }
+        // The markers the first pass found inside a ring give way to the ring's own.
+        let mut out: Vec<BlobStats> = blobs
+            .iter()
+            .filter(|b| {
+                !((b.label == l.pink || b.label == l.green)
+                    && rings.iter().any(|(c, r, _)| {
+                        let m = b.centroid_px();
+                        (m.0 - c.0).hypot(m.1 - c.1) <= *r
+                    }))
+            })
+            .cloned()
+            .collect();
+        out.extend(rings.into_iter().flat_map(|(_, _, found)| found));
+        Some(out)
     }
 }

@@ -55,6 +55,18 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
                 let frame = renderer.render(ci, k, sim.now(), &truth);
                 let px_per_mm = cam.focal_px / (cam.position_mm[2] - preset.robot.height_mm);
                 let z = preset.robot.height_mm;
+                // The background is voted only away from the robots and the ball, so that their
+                // colours are never counted as the field's.
+                let mut occupied: Vec<((f64, f64), f64)> = Vec::new();
+                for r in &truth.robots {
+                    if let Some(p) = cam.project([r.x_mm, r.y_mm, z]) {
+                        occupied.push((p, (preset.robot.radius_mm + 30.0) * px_per_mm));
+                    }
+                }
+                if let Some(p) = cam.project([truth.ball.x_mm, truth.ball.y_mm, truth.ball.z_mm]) {
+                    occupied.push((p, (preset.ball.radius_mm + 30.0) * px_per_mm));
+                }
+                let free = |at: (f64, f64)| occupied.iter().all(|(p, r)| (p.0 - at.0).hypot(p.1 - at.1) > *r);
                 for r in truth.robots.iter().filter(|r| r.visible_to_cameras.contains(&cam.camera_id)) {
                     let Some(centre) = cam.project([r.x_mm, r.y_mm, z]) else { continue };
                     let team_slot = if r.team == Team::Blue { 1 } else { 2 };
@@ -76,7 +88,7 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
                     // The carpet just outside the robot speaks for the background.
                     for side in [-1.0, 1.0] {
                         let out = [r.x_mm + side * (preset.robot.radius_mm + 60.0), r.y_mm, 0.0];
-                        if let Some(p) = cam.project(out) {
+                        if let Some(p) = cam.project(out).filter(|p| free(*p)) {
                             votes.vote(&frame, p, 6.0, 5);
                         }
                     }
@@ -86,21 +98,11 @@ pub fn auto_calibration(preset: &Preset, scenarios: &[LightScenario], moments: u
                 {
                     votes.vote(&frame, p, preset.ball.radius_mm * px_per_mm * 0.5, 0);
                 }
-                // A coarse grid of the empty field: carpet and lines, away from the robots and the ball,
-                // so that their colours are never counted as the field's.
-                let mut occupied: Vec<((f64, f64), f64)> = Vec::new();
-                for r in &truth.robots {
-                    if let Some(p) = cam.project([r.x_mm, r.y_mm, z]) {
-                        occupied.push((p, (preset.robot.radius_mm + 30.0) * px_per_mm));
-                    }
-                }
-                if let Some(p) = cam.project([truth.ball.x_mm, truth.ball.y_mm, truth.ball.z_mm]) {
-                    occupied.push((p, (preset.ball.radius_mm + 30.0) * px_per_mm));
-                }
+                // A coarse grid of the empty field: carpet and lines.
                 for gy in (3..frame.height_px).step_by(6) {
                     for gx in (3..frame.width_px).step_by(6) {
                         let at = (f64::from(gx), f64::from(gy));
-                        if occupied.iter().all(|(p, r)| (p.0 - at.0).hypot(p.1 - at.1) > *r) {
+                        if free(at) {
                             votes.vote(&frame, at, 0.5, 5);
                         }
                     }
