@@ -231,27 +231,29 @@ impl HsvLut {
         word & BLUE_BIT[usize::from(px[2] >> 2)]
     }
 
-    /// The first pixel at or after `from` (of the `n` in `rgb`) whose label may start a blob, or `n`.
-    /// Four pixels a step with one branch: nearly every pixel of a frame is carpet.
+    /// The first of the pixels `from`, `from + 2`, … before `end` whose label may start a blob, or
+    /// `end`. Four pixels a step with one branch: nearly every pixel of a frame is carpet.
     #[inline(never)]
-    fn next_seed(&self, rgb: &[u8], from: usize, n: usize) -> usize {
+    fn next_seed(&self, rgb: &[u8], from: usize, end: usize) -> usize {
         let mut i = from;
-        while i + 4 <= n {
-            let p = &rgb[3 * i..3 * i + 12];
-            let any =
-                self.seed_bit(&p[0..3]) | self.seed_bit(&p[3..6]) | self.seed_bit(&p[6..9]) | self.seed_bit(&p[9..12]);
+        while i + 7 < end {
+            let p = &rgb[3 * i..3 * i + 21];
+            let any = self.seed_bit(&p[0..3])
+                | self.seed_bit(&p[6..9])
+                | self.seed_bit(&p[12..15])
+                | self.seed_bit(&p[18..21]);
             if any != 0 {
                 break;
             }
-            i += 4;
+            i += 8;
         }
-        while i < n {
+        while i < end {
             if self.seed_bit(&rgb[3 * i..3 * i + 3]) != 0 {
                 return i;
             }
-            i += 1;
+            i += 2;
         }
-        n
+        end
     }
 
     #[inline]
@@ -285,93 +287,98 @@ pub fn adaptive_blobs(
     // Hue closeness as a dot product with the running mean vector, squared, so no angle is ever taken.
     let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
     let cos_max2 = cos_max * cos_max;
-    // The seed scan visits every pixel, so its test comes first and is the cheapest: one bit of a
-    // table in L1; the taken bit and the saturation only for the few pixels that pass it.
-    let mut next = 0;
-    loop {
-        let seed = hsv_lut.next_seed(rgb, next, n);
-        if seed >= n {
-            break;
-        }
-        next = seed + 1;
-        if is_taken(&taken, seed) {
-            continue;
-        }
-        let first = hsv_lut.get(&rgb[seed * 3..seed * 3 + 3]);
-        if first[2] < min_sat {
-            continue;
-        }
-        let first_label = first[0];
-        let (x0, y0) = ((seed % width_px) as u32, (seed / width_px) as u32);
-        let mut blob = BlobStats::new(first_label, x0, y0);
-        // Running sums: hue as a vector, value as a number.
-        let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        take(&mut taken, seed);
-        stack.clear();
-        stack.push(seed as u32);
-        while let Some(i) = stack.pop() {
-            if blob.area_px >= limits.max_area_px {
-                // Leave the rest taken (so nothing refloods it) and give the blob up below.
-                stack.clear();
+    // Seeds are looked for at every other pixel of every other row: any 2×2 square holds one such
+    // pixel, so a blob of the least area worth keeping is still found, and the scan, which is most
+    // of the time of a frame, reads a quarter of it. Its test comes first and is the cheapest: one
+    // bit of a table in L1; the taken bit and the saturation only for the few pixels that pass it.
+    for row in (0..height).step_by(2) {
+        let end = (row + 1) * width_px;
+        let mut next = row * width_px;
+        loop {
+            let seed = hsv_lut.next_seed(rgb, next, end);
+            if seed >= end {
                 break;
             }
-            let i = i as usize;
-            let px = hsv_lut.get(&rgb[i * 3..i * 3 + 3]);
-            let (x, y) = ((i % width_px) as u32, (i / width_px) as u32);
-            blob.add(x, y);
-            let [c, s] = hsv_lut.hue_vec[usize::from(px[1])];
-            hue_x += c;
-            hue_y += s;
-            value_sum += f32::from(px[3]);
-            sat_sum += f32::from(px[2]);
+            next = seed + 2;
+            if is_taken(&taken, seed) {
+                continue;
+            }
+            let first = hsv_lut.get(&rgb[seed * 3..seed * 3 + 3]);
+            if first[2] < min_sat {
+                continue;
+            }
+            let first_label = first[0];
+            let (x0, y0) = ((seed % width_px) as u32, (seed / width_px) as u32);
+            let mut blob = BlobStats::new(first_label, x0, y0);
+            // Running sums: hue as a vector, value as a number.
+            let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            take(&mut taken, seed);
+            stack.clear();
+            stack.push(seed as u32);
+            while let Some(i) = stack.pop() {
+                if blob.area_px >= limits.max_area_px {
+                    // Leave the rest taken (so nothing refloods it) and give the blob up below.
+                    stack.clear();
+                    break;
+                }
+                let i = i as usize;
+                let px = hsv_lut.get(&rgb[i * 3..i * 3 + 3]);
+                let (x, y) = ((i % width_px) as u32, (i / width_px) as u32);
+                blob.add(x, y);
+                let [c, s] = hsv_lut.hue_vec[usize::from(px[1])];
+                hue_x += c;
+                hue_y += s;
+                value_sum += f32::from(px[3]);
+                sat_sum += f32::from(px[2]);
+                let count = blob.area_px as f32;
+                let mean_len2 = hue_x * hue_x + hue_y * hue_y;
+                let avg_value = (value_sum / count) as i32;
+                let try_join = |j: usize, taken: &mut [u64], stack: &mut Vec<u32>| {
+                    if is_taken(taken, j) {
+                        return;
+                    }
+                    let q = hsv_lut.get(&rgb[j * 3..j * 3 + 3]);
+                    if q[2] < min_sat || hsv_lut.background[usize::from(q[0])] {
+                        return;
+                    }
+                    let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
+                    let along = qc * hue_x + qs * hue_y;
+                    let hue_close = along > 0.0 && along * along >= cos_max2 * mean_len2;
+                    let close = hue_close && (i32::from(q[3]) - avg_value).abs() <= max_dv;
+                    if q[0] == first_label || close {
+                        take(taken, j);
+                        stack.push(j as u32);
+                    }
+                };
+                if x > 0 {
+                    try_join(i - 1, &mut taken, &mut stack);
+                }
+                if (x as usize) + 1 < width_px {
+                    try_join(i + 1, &mut taken, &mut stack);
+                }
+                if y > 0 {
+                    try_join(i - width_px, &mut taken, &mut stack);
+                }
+                if (y as usize) + 1 < height {
+                    try_join(i + width_px, &mut taken, &mut stack);
+                }
+            }
+            if blob.area_px < limits.min_area_px || blob.area_px >= limits.max_area_px {
+                continue;
+            }
+            // The blob's label from its average colour; the nearest region where nobody drew.
             let count = blob.area_px as f32;
-            let mean_len2 = hue_x * hue_x + hue_y * hue_y;
-            let avg_value = (value_sum / count) as i32;
-            let try_join = |j: usize, taken: &mut [u64], stack: &mut Vec<u32>| {
-                if is_taken(taken, j) {
-                    return;
-                }
-                let q = hsv_lut.get(&rgb[j * 3..j * 3 + 3]);
-                if q[2] < min_sat || hsv_lut.background[usize::from(q[0])] {
-                    return;
-                }
-                let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
-                let along = qc * hue_x + qs * hue_y;
-                let hue_close = along > 0.0 && along * along >= cos_max2 * mean_len2;
-                let close = hue_close && (i32::from(q[3]) - avg_value).abs() <= max_dv;
-                if q[0] == first_label || close {
-                    take(taken, j);
-                    stack.push(j as u32);
-                }
-            };
-            if x > 0 {
-                try_join(i - 1, &mut taken, &mut stack);
-            }
-            if (x as usize) + 1 < width_px {
-                try_join(i + 1, &mut taken, &mut stack);
-            }
-            if y > 0 {
-                try_join(i - width_px, &mut taken, &mut stack);
-            }
-            if (y as usize) + 1 < height {
-                try_join(i + width_px, &mut taken, &mut stack);
-            }
+            let hue_deg = f64::from((libm::atan2f(hue_y, hue_x).to_degrees()).rem_euclid(360.0));
+            let value = f64::from(value_sum / count) / 255.0;
+            let saturation = f64::from(sat_sum / count) / 255.0;
+            let cell = HsvCell::of(hue_deg, saturation, value);
+            let drawn = table.get(cell);
+            let label = if drawn != NO_LABEL { drawn } else { nearest.get(cell) };
+            // Background colours never start a blob, so an average that lands on one (a blob half in
+            // shadow, a cell the field shares) keeps the label the blob started from.
+            blob.label = if label == NO_LABEL || hsv_lut.background[usize::from(label)] { first_label } else { label };
+            blobs.push(blob);
         }
-        if blob.area_px < limits.min_area_px || blob.area_px >= limits.max_area_px {
-            continue;
-        }
-        // The blob's label from its average colour; the nearest region where nobody drew.
-        let count = blob.area_px as f32;
-        let hue_deg = f64::from((libm::atan2f(hue_y, hue_x).to_degrees()).rem_euclid(360.0));
-        let value = f64::from(value_sum / count) / 255.0;
-        let saturation = f64::from(sat_sum / count) / 255.0;
-        let cell = HsvCell::of(hue_deg, saturation, value);
-        let drawn = table.get(cell);
-        let label = if drawn != NO_LABEL { drawn } else { nearest.get(cell) };
-        // Background colours never start a blob, so an average that lands on one (a blob half in
-        // shadow, a cell the field shares) keeps the label the blob started from.
-        blob.label = if label == NO_LABEL || hsv_lut.background[usize::from(label)] { first_label } else { label };
-        blobs.push(blob);
     }
     sort_blobs(&mut blobs);
     blobs
