@@ -32,10 +32,15 @@ pub fn best_shot(from: Vec2, post_a: Vec2, post_b: Vec2, blockers: &[Vec2], bloc
     let (lo, hi) = if span >= 0.0 { (0.0, span) } else { (span, 0.0) };
     let mut shadows: Vec<(f64, f64)> = Vec::with_capacity(blockers.len());
     let mouth_dist = from.dist((post_a + post_b) * 0.5);
+    let to_mouth = (post_a + post_b) * 0.5 - from;
     for &b in blockers {
+        // Robots behind the goal line, or well behind the shooter, cast no shadow on the mouth
+        // (the cheap test first).
+        if (b - from).dot(to_mouth) < 0.0 {
+            continue;
+        }
         let d = b.dist(from);
-        // Robots behind the goal line, or well behind the shooter, cast no shadow on the mouth.
-        if d > mouth_dist + blocker_radius_mm || (b - from).dot((post_a + post_b) * 0.5 - from) < 0.0 {
+        if d > mouth_dist + blocker_radius_mm {
             continue;
         }
         let centre = wrap_angle((b - from).angle() - a0);

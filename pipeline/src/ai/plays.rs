@@ -128,7 +128,12 @@ fn ball_chance(ctx: &Ctx, handler: Option<u8>) -> f64 {
 
 /// The value of a shot from `from`: the open share of the mouth, less with distance.
 fn shot_quality(ctx: &Ctx, from: Vec2, shooter: Option<u8>) -> f64 {
-    let shot = skills::shot_from(ctx, from, shooter);
+    shot_quality_among(ctx, from, &skills::shot_blockers(ctx, shooter))
+}
+
+/// [`shot_quality`] with the blockers of [`skills::shot_blockers`] given, for many shots from one world.
+fn shot_quality_among(ctx: &Ctx, from: Vec2, blockers: &[Vec2]) -> f64 {
+    let shot = skills::shot_among(ctx, from, blockers);
     shot.open_share() * libm::exp(-from.dist(ctx.their_goal) / 3500.0)
 }
 
@@ -153,7 +158,8 @@ fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
     let f = &ctx.cfg.field;
     let s = (ctx.their_goal.x).signum();
     let others: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
-    let mut candidates = Vec::new();
+    let blockers = skills::shot_blockers(ctx, None);
+    let mut candidates = Vec::with_capacity(56);
     for xi in 0..8 {
         for yi in 0..7 {
             let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
@@ -164,7 +170,7 @@ fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
             let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
             let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
             let free = (crowd / 600.0).clamp(0.2, 1.0);
-            let mut q = shot_quality(ctx, spot, None) * reach * (0.3 + 0.7 * lane) * free;
+            let mut q = shot_quality_among(ctx, spot, &blockers) * reach * (0.3 + 0.7 * lane) * free;
             if mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0) {
                 q += 0.03;
             }
@@ -568,25 +574,30 @@ fn assign(ctx: &Ctx, mem: &Memory, robots: &[u8], roles: &[Role]) -> Vec<(u8, Ro
         let change = if mem.roles.get(&robot).is_some_and(|r| *r == role.0) { 0.0 } else { ROLE_CHANGE_COST_M };
         b.pos.dist(spot_of(role)) / 1000.0 + change
     };
+    // Every robot's cost for every role, once: the search below visits each pair many times.
+    let m = roles.len();
+    let costs: Vec<f64> =
+        robots[..n].iter().flat_map(|&robot| roles.iter().map(move |role| cost(robot, role))).collect();
+    let cost = |i: usize, role: usize| costs[i * m + role];
     let mut order: Vec<usize> = (0..roles.len()).collect();
     let mut best: Vec<usize> = (0..n).collect();
     if robots.len() <= 7 && roles.len() <= 7 {
         let mut best_cost = f64::INFINITY;
         permute(&mut order, 0, n, &mut |perm| {
-            let c: f64 = (0..n).map(|i| cost(robots[i], &roles[perm[i]])).sum();
+            let c: f64 = (0..n).map(|i| cost(i, perm[i])).sum();
             if c < best_cost - 1e-9 {
                 best_cost = c;
-                best = perm[..n].to_vec();
+                best.copy_from_slice(&perm[..n]);
             }
         });
     } else {
         let mut free: Vec<usize> = (0..roles.len()).collect();
         best.clear();
-        for &r in robots.iter().take(n) {
+        for r in 0..n {
             let (i, _) = free
                 .iter()
                 .enumerate()
-                .min_by(|a, b| cost(r, &roles[*a.1]).total_cmp(&cost(r, &roles[*b.1])))
+                .min_by(|a, b| cost(r, *a.1).total_cmp(&cost(r, *b.1)))
                 .map(|(i, &role)| (i, role))
                 .unwrap_or((0, 0));
             best.push(free.remove(i));

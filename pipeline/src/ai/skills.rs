@@ -332,15 +332,23 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
 
 /// The best shot at the goal from `from`, with every robot but the shooter as a blocker.
 pub fn shot_from(ctx: &Ctx, from: Vec2, shooter: Option<u8>) -> Shot {
+    shot_among(ctx, from, &shot_blockers(ctx, shooter))
+}
+
+/// The robots that may block a shot by `shooter`: theirs, then ours but the shooter.
+pub(super) fn shot_blockers(ctx: &Ctx, shooter: Option<u8>) -> Vec<Vec2> {
+    ctx.theirs
+        .iter()
+        .map(|b| b.pos)
+        .chain(ctx.ours.iter().filter(|b| Some(b.robot_id) != shooter).map(|b| b.pos))
+        .collect()
+}
+
+/// The best shot at the goal from `from` past `blockers`.
+pub(super) fn shot_among(ctx: &Ctx, from: Vec2, blockers: &[Vec2]) -> Shot {
     let f = &ctx.cfg.field;
     let half_mouth = f.goal_width_mm / 2.0 - ctx.cfg.robot.ball_radius_mm - 20.0;
     let post_a = ctx.their_goal + Vec2::new(0.0, -half_mouth);
     let post_b = ctx.their_goal + Vec2::new(0.0, half_mouth);
-    let blockers: Vec<Vec2> = ctx
-        .theirs
-        .iter()
-        .map(|b| b.pos)
-        .chain(ctx.ours.iter().filter(|b| Some(b.robot_id) != shooter).map(|b| b.pos))
-        .collect();
-    best_shot(from, post_a, post_b, &blockers, ctx.cfg.robot.radius_mm + ctx.cfg.robot.ball_radius_mm)
+    best_shot(from, post_a, post_b, blockers, ctx.cfg.robot.radius_mm + ctx.cfg.robot.ball_radius_mm)
 }
