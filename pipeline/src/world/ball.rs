@@ -103,6 +103,12 @@ fn bounce_off_robot(config: &WorldConfig, r: &RobotState, back_s: f64, ball: (&m
     let br = config.ball.radius_mm;
     let (rx, ry) = (r.x_mm - r.vx_mm_per_s * back_s, r.y_mm - r.vy_mm_per_s * back_s);
     let (dx, dy) = (*x - rx, *y - ry);
+    // Clearly out of reach by the squared distance (its rounding is far below the margin): the
+    // exact test below would say so too.
+    let reach = lim.radius_mm + br;
+    if (1e-100..=1e100).contains(&reach) && dx * dx + dy * dy >= reach * reach * (1.0 + 1e-9) {
+        return;
+    }
     let dist = libm::hypot(dx, dy);
     if dist >= lim.radius_mm + br || dist < 1e-9 {
         return;

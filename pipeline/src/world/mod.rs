@@ -339,6 +339,10 @@ impl WorldModel {
         let (mut heading, mut omega) = (t.heading.position(), t.heading.velocity());
         let mut at = t.time_ns();
         let step_ns = (PREDICT_STEP_S * 1e9) as i64;
+        // The same command and heading from one step to the next give the same target and turn:
+        // kept by their bits, so a step computes them only when they change.
+        let mut target_of: Option<([u64; 2], (f64, f64))> = None;
+        let mut turn_of: Option<(u64, (f64, f64))> = None;
         while at < now_ns {
             let h_ns = step_ns.min(now_ns.0 - at.0);
             let h = h_ns as f64 * 1e-9;
@@ -353,8 +357,23 @@ impl WorldModel {
                 None => None,
             };
             if let Some((fwd, left, w)) = command {
-                let (mut tx, mut ty) = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
-                let (s, c) = (libm::sin(heading), libm::cos(heading));
+                let key = [fwd.to_bits(), left.to_bits()];
+                let (mut tx, mut ty) = match target_of {
+                    Some((k, t)) if k == key => t,
+                    _ => {
+                        let t = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
+                        target_of = Some((key, t));
+                        t
+                    }
+                };
+                let (s, c) = match turn_of {
+                    Some((k, sc)) if k == heading.to_bits() => sc,
+                    _ => {
+                        let sc = (libm::sin(heading), libm::cos(heading));
+                        turn_of = Some((heading.to_bits(), sc));
+                        sc
+                    }
+                };
                 (tx, ty) = (c * tx - s * ty, s * tx + c * ty);
                 let (dvx, dvy) = clamp_norm(tx - vx, ty - vy, lim.max_accel_mm_per_s2 * h);
                 vx += dvx;
@@ -399,6 +418,11 @@ impl WorldModel {
 }
 
 fn clamp_norm(x: f64, y: f64, max: f64) -> (f64, f64) {
+    // Well inside the limit by the squared norm (its rounding is far below the margin), the vector
+    // is returned as it is, as the exact test below would return it.
+    if (1e-100..=1e100).contains(&max) && x * x + y * y <= max * max * (1.0 - 1e-9) {
+        return (x, y);
+    }
     let n = libm::hypot(x, y);
     if n > max && n > 0.0 { (x * max / n, y * max / n) } else { (x, y) }
 }
