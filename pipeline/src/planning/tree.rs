@@ -22,6 +22,8 @@ struct Node {
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Tree {
     nodes: Vec<Node>,
+    /// The nearest-neighbour search's pending subtrees, kept for its buffer.
+    pending: Vec<(u32, f64)>,
 }
 
 impl Tree {
@@ -55,27 +57,38 @@ impl Tree {
         index
     }
 
-    /// The node nearest `q` (the tree is never empty when asked).
-    fn nearest(&self, q: Point2Mm) -> u32 {
+    /// The node nearest `q` (the tree is never empty when asked); of equally near nodes the
+    /// first in the visiting order below.
+    ///
+    /// Depth first, the side of each split that holds `q` before the other, which is entered
+    /// only if the split line is nearer than the best node once the near side is done. The
+    /// pending far sides wait on a stack instead of the call stack: each carries its split
+    /// distance, tested when it comes off, after everything below the near side.
+    fn nearest(&mut self, q: Point2Mm) -> u32 {
         let mut best = (0u32, f64::INFINITY);
-        self.nearest_from(0, q, &mut best);
+        let pending = &mut self.pending;
+        pending.clear();
+        pending.push((0, f64::NEG_INFINITY));
+        while let Some((start, bound)) = pending.pop() {
+            if !(bound < best.1) {
+                continue;
+            }
+            let mut at = start;
+            while at != NONE {
+                let n = &self.nodes[at as usize];
+                let d = distance_sq(n.p, q);
+                if d < best.1 {
+                    best = (at, d);
+                }
+                let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
+                let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
+                if far != NONE {
+                    pending.push((far, diff * diff));
+                }
+                at = near;
+            }
+        }
         best.0
-    }
-
-    fn nearest_from(&self, at: u32, q: Point2Mm, best: &mut (u32, f64)) {
-        let n = &self.nodes[at as usize];
-        let d = distance_sq(n.p, q);
-        if d < best.1 {
-            *best = (at, d);
-        }
-        let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
-        let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
-        if near != NONE {
-            self.nearest_from(near, q, best);
-        }
-        if far != NONE && diff * diff < best.1 {
-            self.nearest_from(far, q, best);
-        }
     }
 
     /// The points from the root to `index`, appended to `out` in that order.
