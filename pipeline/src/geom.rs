@@ -124,6 +124,10 @@ impl Neg for Vec2 {
 /// caller's own check for NaN still sees it.
 pub fn wrap_angle(angle_rad: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
+    // Already inside: the remainder below would give it back unchanged (the quotient rounds to 0).
+    if angle_rad > -PI && angle_rad <= PI {
+        return angle_rad;
+    }
     if !angle_rad.is_finite() {
         return angle_rad;
     }
