@@ -14,9 +14,10 @@
 
 use crate::diff::{Pairing, Side, Tolerances, TopicCheck};
 use crate::{AnalyzerError, Divergence};
+use pipeline::Family;
 use pipeline::vision::Vision;
 use pipeline::{Detections, Message, Pipeline, PipelineConfig, PipelineError, TimeNs};
-use recorder::{LOG_FORMAT_VERSION, LogEntry, LogMeta, LogReader, LogWriter, ReadOptions, RecorderError};
+use recorder::{LOG_FORMAT_VERSION, LogEntry, LogMeta, LogReader, LogWriter, ReadOptions, RecorderError, Undecoded};
 use serde_json::Value;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -348,8 +349,24 @@ pub fn check_log(
             None => read,
         };
         for batch in receive {
-            for (entry, seen) in batch {
-                let entry = entry?;
+            for (item, seen) in batch {
+                let entry = match item? {
+                    Item::Entry(entry) => entry,
+                    Item::Output(recorded) => {
+                        let receive_ns = recorded.receive_ns();
+                        let at = last_tick_seq
+                            .map(|s| format!("tick {s}"))
+                            .unwrap_or_else(|| "before the first tick".into());
+                        pairing.old_undecoded(recorder::topics::fixed_topic(recorded.family()), at, recorded)?;
+                        let first = *first_ns.get_or_insert(receive_ns);
+                        last_ns = last_ns.max(receive_ns);
+                        if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
+                            progress((last_ns - first - reported_ns).0);
+                            reported_ns = last_ns - first;
+                        }
+                        continue;
+                    }
+                };
                 let first = *first_ns.get_or_insert(entry.receive_ns);
                 last_ns = last_ns.max(entry.receive_ns);
                 if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
@@ -451,7 +468,19 @@ const BATCH: usize = 256;
 const BATCH_BYTES: usize = 8 << 20;
 
 /// A message read and decoded, and for a camera frame the detections vision found in it, once found.
-type Fed = (Result<LogEntry, RecorderError>, Option<Result<Detections, PipelineError>>);
+type Fed = (Result<Item, RecorderError>, Option<Result<Detections, PipelineError>>);
+
+/// A message read: decoded, or a recorded output left undecoded for the comparison, which decodes
+/// it only if the new output does not encode to the same bytes.
+enum Item {
+    Entry(LogEntry),
+    Output(Undecoded),
+}
+
+/// The families a check compares and never feeds: their payloads are left for the comparison.
+fn compared_only(family: Family) -> bool {
+    matches!(family, Family::World | Family::Decision | Family::Commands | Family::Radio)
+}
 
 /// Reads and decodes a log into `out` in batches; truth and timing are left undecoded unless `keep_truth`.
 /// Returns the reader's warnings (damage it read past).
@@ -465,14 +494,14 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
     while let Some(raw) = reader.next_raw() {
         let item = match raw {
             Ok(raw) if !keep_truth && matches!(raw.channel.topic.as_str(), "/sim/truth" | "/timing") => continue,
-            Ok(raw) => match reader.decode(raw) {
-                Ok(Some(entry)) => Ok(entry),
-                Ok(None) => continue,
-                Err(e) => Err(e),
+            Ok(raw) => match reader.decode_later(raw) {
+                Some(recorded) if compared_only(recorded.family()) => Ok(Item::Output(recorded)),
+                Some(recorded) => recorded.decode().map(Item::Entry),
+                None => continue,
             },
             Err(e) => Err(e),
         };
-        if let Ok(LogEntry { message: Message::CameraFrame(frame), .. }) = &item {
+        if let Ok(Item::Entry(LogEntry { message: Message::CameraFrame(frame), .. })) = &item {
             batch_bytes += frame.data.len();
         }
         batch.push((item, None));
@@ -492,7 +521,7 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
 fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: std::sync::mpsc::SyncSender<Vec<Fed>>) {
     for mut batch in read {
         for (entry, seen) in &mut batch {
-            if let Ok(LogEntry { message: Message::CameraFrame(frame), .. }) = entry {
+            if let Ok(Item::Entry(LogEntry { message: Message::CameraFrame(frame), .. })) = entry {
                 *seen = Some(vision.process(frame));
             }
         }

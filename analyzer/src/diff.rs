@@ -3,6 +3,7 @@
 
 use crate::AnalyzerError;
 use pipeline::{Family, Message, TimeNs};
+use recorder::{RecorderError, Undecoded};
 use serde_json::Value;
 use std::collections::{BTreeMap, VecDeque};
 
@@ -257,11 +258,13 @@ pub(crate) struct Pairing<'a> {
     tolerances: &'a Tolerances,
     lanes: BTreeMap<String, Lane>,
     unrecordable: u64,
+    /// A new message encoded, kept for its buffer.
+    encoded: Vec<u8>,
 }
 
 impl<'a> Pairing<'a> {
     pub(crate) fn new(tolerances: &'a Tolerances) -> Pairing<'a> {
-        Pairing { tolerances, lanes: BTreeMap::new(), unrecordable: 0 }
+        Pairing { tolerances, lanes: BTreeMap::new(), unrecordable: 0, encoded: Vec::new() }
     }
 
     /// New messages left out because a log could not hold them.
@@ -280,6 +283,29 @@ impl<'a> Pairing<'a> {
     pub(crate) fn old(&mut self, topic: &str, side: Side) {
         self.lane(topic).old.push_back(side);
         self.pair(topic);
+    }
+
+    /// A recorded message not decoded yet. When the new message it pairs with encodes to the very
+    /// bytes recorded, the two decode alike (JSON floats round trip exactly), so they agree and the
+    /// recorded one is never decoded; otherwise it is decoded and compared as [`Pairing::old`] does.
+    /// A payload that does not decode is an error here, as it is to the reader's `decode`.
+    pub(crate) fn old_undecoded(&mut self, topic: &str, at: String, recorded: Undecoded) -> Result<(), RecorderError> {
+        self.lane(topic);
+        let (lanes, encoded) = (&mut self.lanes, &mut self.encoded);
+        let lane = lanes.get_mut(topic).expect("made above");
+        if lane.old.is_empty()
+            && let Some(new) = lane.new.front()
+        {
+            encoded.clear();
+            if new.message.write_json(encoded).is_ok() && encoded[..] == *recorded.payload() {
+                lane.new.pop_front();
+                lane.check.compared += 1;
+                return Ok(());
+            }
+        }
+        let entry = recorded.decode()?;
+        self.old(topic, Side { receive_ns: entry.receive_ns, at, message: entry.message });
+        Ok(())
     }
 
     pub(crate) fn new_message(&mut self, topic: &str, side: Side) {

@@ -48,6 +48,6 @@ pub use error::RecorderError;
 pub use log::topics;
 pub use log::{
     Block, BlockKind, ChannelInfo, Cut, LOG_FORMAT_VERSION, LogEntry, LogIndex, LogMeta, LogReader, LogWriter,
-    RawMessage, ReadOptions, ReadStats, RecoverReport, ScanEnd, SchemaInfo, WriteReport, WriterOptions, encode_payload,
-    recover, thread_cpu_ns,
+    RawMessage, ReadOptions, ReadStats, RecoverReport, ScanEnd, SchemaInfo, Undecoded, WriteReport, WriterOptions,
+    encode_payload, recover, thread_cpu_ns,
 };

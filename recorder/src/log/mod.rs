@@ -12,7 +12,7 @@ pub mod topics;
 mod writer;
 
 pub use meta::{LOG_FORMAT_VERSION, LogMeta};
-pub use reader::{LogReader, RawMessage, ReadOptions, ReadStats};
+pub use reader::{LogReader, RawMessage, ReadOptions, ReadStats, Undecoded};
 pub use recover::{Cut, RecoverReport, recover};
 pub use scan::{Block, BlockKind, ChannelInfo, LogIndex, ScanEnd, SchemaInfo};
 pub use writer::{LogEntry, LogWriter, WriteReport, WriterOptions, thread_cpu_ns};

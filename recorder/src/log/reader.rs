@@ -378,6 +378,18 @@ impl<R: Read + Seek> LogReader<R> {
     /// Decodes a raw message into a typed entry. `Ok(None)` for topics whose
     /// schema is not a wingers family (warned about once per topic).
     pub fn decode(&mut self, raw: RawMessage) -> Result<Option<LogEntry>, RecorderError> {
+        let Some(undecoded) = self.decode_later(raw) else { return Ok(None) };
+        let entry = undecoded.decode();
+        if entry.is_err() {
+            self.stats.messages_skipped += 1;
+        }
+        entry.map(Some)
+    }
+
+    /// [`LogReader::decode`] up to the payload: the schema and version are checked (with the same
+    /// warnings and skips), the payload is decoded when [`Undecoded::decode`] is called, which gives
+    /// what `decode` would have given. For a reader that may not need every payload decoded.
+    pub fn decode_later(&mut self, raw: RawMessage) -> Option<Undecoded> {
         let schema_name = raw.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
         let Some(family) = Family::from_schema_name(schema_name) else {
             if self.warned_channels.insert(raw.channel.channel_id) {
@@ -388,7 +400,7 @@ impl<R: Read + Seek> LogReader<R> {
                 });
             }
             self.stats.messages_skipped += 1;
-            return Ok(None);
+            return None;
         };
         // Frames use foxglove's schema, which carries no wingers version.
         if family != Family::CameraFrame {
@@ -404,25 +416,55 @@ impl<R: Read + Seek> LogReader<R> {
                     });
                 }
                 self.stats.messages_skipped += 1;
-                return Ok(None);
+                return None;
             }
         }
-        match codec::decode(family, &raw.channel.topic, raw.sequence, raw.publish_time_ns, raw.data) {
-            Ok(message) => Ok(Some(LogEntry {
+        Some(Undecoded { family, raw, path: self.path.clone() })
+    }
+}
+
+/// A message whose schema and version a reader has checked, its payload not decoded yet
+/// ([`LogReader::decode_later`]).
+#[derive(Debug, Clone)]
+pub struct Undecoded {
+    family: Family,
+    raw: RawMessage,
+    path: String,
+}
+
+impl Undecoded {
+    /// The message family its schema names.
+    pub fn family(&self) -> Family {
+        self.family
+    }
+
+    /// The payload as stored.
+    pub fn payload(&self) -> &[u8] {
+        &self.raw.data
+    }
+
+    /// Receive time.
+    pub fn receive_ns(&self) -> TimeNs {
+        TimeNs::from_mcap_ns(self.raw.log_time_ns)
+    }
+
+    /// The payload decoded, as [`LogReader::decode`] gives it (a payload that does not decode is not
+    /// counted in the reader's statistics then).
+    pub fn decode(self) -> Result<LogEntry, RecorderError> {
+        let raw = self.raw;
+        match codec::decode(self.family, &raw.channel.topic, raw.sequence, raw.publish_time_ns, raw.data) {
+            Ok(message) => Ok(LogEntry {
                 receive_ns: TimeNs::from_mcap_ns(raw.log_time_ns),
                 capture_ns: TimeNs::from_mcap_ns(raw.publish_time_ns),
                 message,
-            })),
-            Err(reason) => {
-                self.stats.messages_skipped += 1;
-                Err(RecorderError::Decode {
-                    path: self.path.clone(),
-                    topic: raw.channel.topic.clone(),
-                    log_time_ns: raw.log_time_ns,
-                    offset: raw.block_offset,
-                    reason,
-                })
-            }
+            }),
+            Err(reason) => Err(RecorderError::Decode {
+                path: self.path,
+                topic: raw.channel.topic.clone(),
+                log_time_ns: raw.log_time_ns,
+                offset: raw.block_offset,
+                reason,
+            }),
         }
     }
 }
