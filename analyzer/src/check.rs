@@ -324,13 +324,12 @@ pub fn check_log(
             None => Ok(()),
         }
     };
-    let mut pairing = Pairing::new(&options.tolerances);
     let (mut first_ns, mut last_ns, mut reported_ns) = (None, TimeNs::ZERO, TimeNs::ZERO);
     let mut last_tick_seq = None;
-    let new_output = |pairing: &mut Pairing, entry: LogEntry, at: String| {
+    let new_output = |events: &mut Vec<Event>, entry: LogEntry, at: String| {
         write(&entry)?;
         let topic = recorder::topics::topic_of(&entry.message);
-        pairing.new_message(&topic, Side { receive_ns: entry.receive_ns, at, message: entry.message });
+        events.push(Event::New(topic, Side { receive_ns: entry.receive_ns, at, message: entry.message }));
         Ok::<(), AnalyzerError>(())
     };
     // Reading and decoding run on their own thread, a few hundred messages ahead of the pipeline, and
@@ -338,8 +337,13 @@ pub fn check_log(
     // finds them can run ahead of the pipeline, which takes them in log order as it would from on_frame.
     let keep_truth = writer.is_some();
     let (batches, read) = std::sync::mpsc::sync_channel(4);
-    let warnings = std::thread::scope(|scope| -> Result<Vec<String>, AnalyzerError> {
+    // The comparison runs on a thread of its own too, fed the new and the recorded outputs in the
+    // order the pipeline meets them, a batch of input at a time.
+    let (events_out, events_in) = std::sync::mpsc::sync_channel::<Vec<Event>>(4);
+    let tolerances = &options.tolerances;
+    let (warnings, pairing) = std::thread::scope(|scope| -> Result<(Vec<String>, Pairing), AnalyzerError> {
         let ahead = scope.spawn(move || read_ahead(reader, keep_truth, batches));
+        let compare = scope.spawn(move || compare_all(tolerances, events_in));
         let receive = match vision {
             Some(vision) => {
                 let (seen, receive) = std::sync::mpsc::sync_channel(4);
@@ -348,97 +352,118 @@ pub fn check_log(
             }
             None => read,
         };
-        for batch in receive {
-            for (item, seen) in batch {
-                let entry = match item? {
-                    Item::Entry(entry) => entry,
-                    Item::Output(recorded) => {
-                        let receive_ns = recorded.receive_ns();
-                        let at = last_tick_seq
-                            .map(|s| format!("tick {s}"))
-                            .unwrap_or_else(|| "before the first tick".into());
-                        pairing.old_undecoded(recorder::topics::fixed_topic(recorded.family()), at, recorded)?;
-                        let first = *first_ns.get_or_insert(receive_ns);
-                        last_ns = last_ns.max(receive_ns);
-                        if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
-                            progress((last_ns - first - reported_ns).0);
-                            reported_ns = last_ns - first;
+        let mut events: Vec<Event> = Vec::new();
+        let feed = || -> Result<(), AnalyzerError> {
+            for batch in receive {
+                for (item, seen) in batch {
+                    let entry = match item? {
+                        Item::Entry(entry) => entry,
+                        Item::Output(recorded) => {
+                            let receive_ns = recorded.receive_ns();
+                            let at = last_tick_seq
+                                .map(|s| format!("tick {s}"))
+                                .unwrap_or_else(|| "before the first tick".into());
+                            events.push(Event::OldUndecoded(
+                                recorder::topics::fixed_topic(recorded.family()),
+                                at,
+                                recorded,
+                            ));
+                            let first = *first_ns.get_or_insert(receive_ns);
+                            last_ns = last_ns.max(receive_ns);
+                            if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
+                                progress((last_ns - first - reported_ns).0);
+                                reported_ns = last_ns - first;
+                            }
+                            continue;
                         }
-                        continue;
+                    };
+                    let first = *first_ns.get_or_insert(entry.receive_ns);
+                    last_ns = last_ns.max(entry.receive_ns);
+                    if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
+                        progress((last_ns - first - reported_ns).0);
+                        reported_ns = last_ns - first;
                     }
-                };
-                let first = *first_ns.get_or_insert(entry.receive_ns);
-                last_ns = last_ns.max(entry.receive_ns);
-                if (last_ns - first - reported_ns).0 >= 1_000_000_000 {
-                    progress((last_ns - first - reported_ns).0);
-                    reported_ns = last_ns - first;
-                }
-                let (receive_ns, capture_ns) = (entry.receive_ns, entry.capture_ns);
-                match &entry.message {
-                    Message::Tick(tick) => {
-                        report.inputs += 1;
-                        write(&entry)?;
-                        last_tick_seq = Some(tick.tick_seq);
-                        let out = pipeline.tick(tick);
-                        let at = format!("tick {}", tick.tick_seq);
-                        for message in [
-                            Message::World(out.world),
-                            Message::Decision(out.decision),
-                            Message::Commands(out.commands),
-                            Message::Radio(out.radio),
-                        ] {
-                            new_output(&mut pairing, LogEntry::at(receive_ns, message), at.clone())?;
+                    let (receive_ns, capture_ns) = (entry.receive_ns, entry.capture_ns);
+                    match &entry.message {
+                        Message::Tick(tick) => {
+                            report.inputs += 1;
+                            write(&entry)?;
+                            last_tick_seq = Some(tick.tick_seq);
+                            let out = pipeline.tick(tick);
+                            let at = format!("tick {}", tick.tick_seq);
+                            for message in [
+                                Message::World(out.world),
+                                Message::Decision(out.decision),
+                                Message::Commands(out.commands),
+                                Message::Radio(out.radio),
+                            ] {
+                                new_output(&mut events, LogEntry::at(receive_ns, message), at.clone())?;
+                            }
                         }
-                    }
-                    Message::Referee(update) => {
-                        report.inputs += 1;
-                        pipeline.on_referee(update);
-                        write(&entry)?;
-                    }
-                    Message::CameraFrame(frame) => {
-                        report.inputs += 1;
-                        let made = match seen {
-                            Some(made) => {
-                                if let Ok(d) = &made {
-                                    pipeline.on_detections(d);
+                        Message::Referee(update) => {
+                            report.inputs += 1;
+                            pipeline.on_referee(update);
+                            write(&entry)?;
+                        }
+                        Message::CameraFrame(frame) => {
+                            report.inputs += 1;
+                            let made = match seen {
+                                Some(made) => {
+                                    if let Ok(d) = &made {
+                                        pipeline.on_detections(d);
+                                    }
+                                    made
                                 }
-                                made
+                                None => pipeline.on_frame(frame),
+                            };
+                            let at = format!("frame {}", frame.frame_seq);
+                            write(&entry)?;
+                            match made {
+                                Ok(d) => {
+                                    let entry = LogEntry { receive_ns, capture_ns, message: Message::Detections(d) };
+                                    new_output(&mut events, entry, at)?;
+                                }
+                                Err(_) => report.vision_errors += 1,
                             }
-                            None => pipeline.on_frame(frame),
-                        };
-                        let at = format!("frame {}", frame.frame_seq);
-                        write(&entry)?;
-                        match made {
-                            Ok(d) => {
-                                let entry = LogEntry { receive_ns, capture_ns, message: Message::Detections(d) };
-                                new_output(&mut pairing, entry, at)?;
-                            }
-                            Err(_) => report.vision_errors += 1,
                         }
+                        Message::Detections(d) if !r.rendered => {
+                            report.inputs += 1;
+                            pipeline.on_detections(d);
+                            write(&entry)?;
+                        }
+                        Message::Detections(d) => {
+                            let topic = recorder::topics::topic_of(&entry.message);
+                            let at = format!("frame {}", d.frame_seq);
+                            events.push(Event::Old(topic, Side { receive_ns, at, message: entry.message }));
+                        }
+                        Message::World(_) | Message::Decision(_) | Message::Commands(_) | Message::Radio(_) => {
+                            let topic = recorder::topics::topic_of(&entry.message);
+                            let at = last_tick_seq
+                                .map(|s| format!("tick {s}"))
+                                .unwrap_or_else(|| "before the first tick".into());
+                            events.push(Event::Old(topic, Side { receive_ns, at, message: entry.message }));
+                        }
+                        Message::SimTruth(_) => write(&entry)?,
+                        Message::Timing(_) => {}
                     }
-                    Message::Detections(d) if !r.rendered => {
-                        report.inputs += 1;
-                        pipeline.on_detections(d);
-                        write(&entry)?;
-                    }
-                    Message::Detections(d) => {
-                        let topic = recorder::topics::topic_of(&entry.message);
-                        let at = format!("frame {}", d.frame_seq);
-                        pairing.old(&topic, Side { receive_ns, at, message: entry.message });
-                    }
-                    Message::World(_) | Message::Decision(_) | Message::Commands(_) | Message::Radio(_) => {
-                        let topic = recorder::topics::topic_of(&entry.message);
-                        let at = last_tick_seq
-                            .map(|s| format!("tick {s}"))
-                            .unwrap_or_else(|| "before the first tick".into());
-                        pairing.old(&topic, Side { receive_ns, at, message: entry.message });
-                    }
-                    Message::SimTruth(_) => write(&entry)?,
-                    Message::Timing(_) => {}
+                }
+                // A closed channel means the comparison stopped at an error, which it returns below.
+                if !events.is_empty() && events_out.send(std::mem::take(&mut events)).is_err() {
+                    return Ok(());
                 }
             }
+            Ok(())
+        };
+        let fed = feed();
+        // What was made before an error still goes to the comparison: an error it finds there came first.
+        if !events.is_empty() {
+            let _ = events_out.send(events);
         }
-        Ok(ahead.join().unwrap_or_default())
+        drop(events_out);
+        let compared = compare.join().expect("the comparison does not panic");
+        let pairing = compared?;
+        fed?;
+        Ok((ahead.join().unwrap_or_default(), pairing))
     })?;
     report.warnings = warnings;
     if let Some(w) = writer {
@@ -458,6 +483,31 @@ pub fn check_log(
     progress((covered - reported_ns).0);
     report.wall_s = wall.elapsed().as_secs_f64();
     Ok(report)
+}
+
+/// What the comparison is handed, in order: new outputs and recorded ones, decoded or not yet.
+enum Event {
+    New(String, Side),
+    Old(String, Side),
+    OldUndecoded(&'static str, String, Undecoded),
+}
+
+/// Pairs and compares the outputs as they come; stops at a recorded output that does not decode.
+fn compare_all(
+    tolerances: &Tolerances,
+    events: std::sync::mpsc::Receiver<Vec<Event>>,
+) -> Result<Pairing<'_>, AnalyzerError> {
+    let mut pairing = Pairing::new(tolerances);
+    for batch in events {
+        for event in batch {
+            match event {
+                Event::New(topic, side) => pairing.new_message(&topic, side),
+                Event::Old(topic, side) => pairing.old(&topic, side),
+                Event::OldUndecoded(topic, at, recorded) => pairing.old_undecoded(topic, at, recorded)?,
+            }
+        }
+    }
+    Ok(pairing)
 }
 
 /// Messages in a batch handed from the reading thread to the pipeline.
@@ -495,7 +545,9 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
         let item = match raw {
             Ok(raw) if !keep_truth && matches!(raw.channel.topic.as_str(), "/sim/truth" | "/timing") => continue,
             Ok(raw) => match reader.decode_later(raw) {
-                Some(recorded) if compared_only(recorded.family()) => Ok(Item::Output(recorded)),
+                // When the check writes a new log, everything is decoded here as it is read, so that a
+                // payload that does not decode stops the writing at the message it stopped at before.
+                Some(recorded) if !keep_truth && compared_only(recorded.family()) => Ok(Item::Output(recorded)),
                 Some(recorded) => recorded.decode().map(Item::Entry),
                 None => continue,
             },
