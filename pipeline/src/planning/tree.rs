@@ -199,6 +199,41 @@ pub(crate) fn search(
 mod tests {
     use super::*;
 
+    /// The recursive search the stack-based one replaced, as the reference for its visiting order.
+    fn nearest_recursive(tree: &Tree, at: u32, q: Point2Mm, best: &mut (u32, f64)) {
+        let n = &tree.nodes[at as usize];
+        let d = distance_sq(n.p, q);
+        if d < best.1 {
+            *best = (at, d);
+        }
+        let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
+        let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
+        if near != NONE {
+            nearest_recursive(tree, near, q, best);
+        }
+        if far != NONE && diff * diff < best.1 {
+            nearest_recursive(tree, far, q, best);
+        }
+    }
+
+    /// On a grid, where many nodes are equally near, the search picks the very node the
+    /// recursive search picked: plans depend on which.
+    #[test]
+    fn nearest_breaks_ties_as_the_recursive_search() {
+        let mut rng = SeededRng::new(6, 0);
+        let mut tree = Tree::default();
+        let grid = |rng: &mut SeededRng| (rng.uniform(-10.0, 10.0) as i32 as f64) * 100.0;
+        for i in 0..400u32 {
+            tree.push(point(grid(&mut rng), grid(&mut rng)), i.saturating_sub(1));
+        }
+        for _ in 0..2000 {
+            let q = point(grid(&mut rng) + 50.0, grid(&mut rng) + 50.0);
+            let mut best = (0u32, f64::INFINITY);
+            nearest_recursive(&tree, 0, q, &mut best);
+            assert_eq!(tree.nearest(q), best.0);
+        }
+    }
+
     /// The 2-d tree finds the same nearest node as a scan over all nodes.
     #[test]
     fn nearest_matches_a_scan() {
@@ -210,7 +245,8 @@ mod tests {
         for _ in 0..500 {
             let q = point(rng.uniform(-6000.0, 6000.0), rng.uniform(-4000.0, 4000.0));
             let by_scan = tree.nodes.iter().map(|n| distance_sq(n.p, q)).fold(f64::INFINITY, f64::min);
-            assert_eq!(distance_sq(tree.nodes[tree.nearest(q) as usize].p, q), by_scan);
+            let nearest = tree.nearest(q) as usize;
+            assert_eq!(distance_sq(tree.nodes[nearest].p, q), by_scan);
         }
     }
 }
