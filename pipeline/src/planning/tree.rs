@@ -70,10 +70,8 @@ impl Tree {
         pending.clear();
         pending.push((0, f64::NEG_INFINITY));
         while let Some((start, bound)) = pending.pop() {
-            if !(bound < best.1) {
-                continue;
-            }
-            let mut at = start;
+            // Not `>=`: a NaN bound (a NaN query) must skip the subtree, as it did.
+            let mut at = if bound < best.1 { start } else { NONE };
             while at != NONE {
                 let n = &self.nodes[at as usize];
                 let d = distance_sq(n.p, q);
