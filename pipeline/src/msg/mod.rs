@@ -225,7 +225,7 @@ impl Message {
         // JSON has no NaN or infinity: serde_json writes them as null, which
         // would not read back. Optional fields write null too, so only then check.
         let written = &out[start..];
-        if written.windows(4).any(|w| w[0] == b'n' && w == b"null") && Message::from_json(family, written).is_err() {
+        if memchr::memmem::find(written, b"null").is_some() && Message::from_json(family, written).is_err() {
             out.truncate(start);
             return Err(PipelineError::NotFinite { family: family.schema_name() });
         }
