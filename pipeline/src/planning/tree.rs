@@ -22,6 +22,8 @@ struct Node {
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Tree {
     nodes: Vec<Node>,
+    /// The nearest-neighbour search's pending subtrees, kept for its buffer.
+    pending: Vec<(u32, f64)>,
 }
 
 impl Tree {
@@ -55,27 +57,36 @@ impl Tree {
         index
     }
 
-    /// The node nearest `q` (the tree is never empty when asked).
-    fn nearest(&self, q: Point2Mm) -> u32 {
+    /// The node nearest `q` (the tree is never empty when asked); of equally near nodes the
+    /// first in the visiting order below.
+    ///
+    /// Depth first, the side of each split that holds `q` before the other, which is entered
+    /// only if the split line is nearer than the best node once the near side is done. The
+    /// pending far sides wait on a stack instead of the call stack: each carries its split
+    /// distance, tested when it comes off, after everything below the near side.
+    fn nearest(&mut self, q: Point2Mm) -> u32 {
         let mut best = (0u32, f64::INFINITY);
-        self.nearest_from(0, q, &mut best);
+        let pending = &mut self.pending;
+        pending.clear();
+        pending.push((0, f64::NEG_INFINITY));
+        while let Some((start, bound)) = pending.pop() {
+            // Not `>=`: a NaN bound (a NaN query) must skip the subtree, as it did.
+            let mut at = if bound < best.1 { start } else { NONE };
+            while at != NONE {
+                let n = &self.nodes[at as usize];
+                let d = distance_sq(n.p, q);
+                if d < best.1 {
+                    best = (at, d);
+                }
+                let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
+                let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
+                if far != NONE {
+                    pending.push((far, diff * diff));
+                }
+                at = near;
+            }
+        }
         best.0
-    }
-
-    fn nearest_from(&self, at: u32, q: Point2Mm, best: &mut (u32, f64)) {
-        let n = &self.nodes[at as usize];
-        let d = distance_sq(n.p, q);
-        if d < best.1 {
-            *best = (at, d);
-        }
-        let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
-        let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
-        if near != NONE {
-            self.nearest_from(near, q, best);
-        }
-        if far != NONE && diff * diff < best.1 {
-            self.nearest_from(far, q, best);
-        }
     }
 
     /// The points from the root to `index`, appended to `out` in that order.
@@ -186,6 +197,41 @@ pub(crate) fn search(
 mod tests {
     use super::*;
 
+    /// The recursive search the stack-based one replaced, as the reference for its visiting order.
+    fn nearest_recursive(tree: &Tree, at: u32, q: Point2Mm, best: &mut (u32, f64)) {
+        let n = &tree.nodes[at as usize];
+        let d = distance_sq(n.p, q);
+        if d < best.1 {
+            *best = (at, d);
+        }
+        let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
+        let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
+        if near != NONE {
+            nearest_recursive(tree, near, q, best);
+        }
+        if far != NONE && diff * diff < best.1 {
+            nearest_recursive(tree, far, q, best);
+        }
+    }
+
+    /// On a grid, where many nodes are equally near, the search picks the very node the
+    /// recursive search picked: plans depend on which.
+    #[test]
+    fn nearest_breaks_ties_as_the_recursive_search() {
+        let mut rng = SeededRng::new(6, 0);
+        let mut tree = Tree::default();
+        let grid = |rng: &mut SeededRng| (rng.uniform(-10.0, 10.0) as i32 as f64) * 100.0;
+        for i in 0..400u32 {
+            tree.push(point(grid(&mut rng), grid(&mut rng)), i.saturating_sub(1));
+        }
+        for _ in 0..2000 {
+            let q = point(grid(&mut rng) + 50.0, grid(&mut rng) + 50.0);
+            let mut best = (0u32, f64::INFINITY);
+            nearest_recursive(&tree, 0, q, &mut best);
+            assert_eq!(tree.nearest(q), best.0);
+        }
+    }
+
     /// The 2-d tree finds the same nearest node as a scan over all nodes.
     #[test]
     fn nearest_matches_a_scan() {
@@ -197,7 +243,8 @@ mod tests {
         for _ in 0..500 {
             let q = point(rng.uniform(-6000.0, 6000.0), rng.uniform(-4000.0, 4000.0));
             let by_scan = tree.nodes.iter().map(|n| distance_sq(n.p, q)).fold(f64::INFINITY, f64::min);
-            assert_eq!(distance_sq(tree.nodes[tree.nearest(q) as usize].p, q), by_scan);
+            let nearest = tree.nearest(q) as usize;
+            assert_eq!(distance_sq(tree.nodes[nearest].p, q), by_scan);
         }
     }
 }
