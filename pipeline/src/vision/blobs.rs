@@ -262,6 +262,35 @@ impl HsvLut {
     }
 }
 
+/// The growth limits in the units of the per-pixel table, and the test of closeness to a blob's
+/// running average that both finders grow by.
+struct Closeness {
+    min_sat: u8,
+    max_dv: i32,
+    /// Hue closeness as a dot product with the running mean vector, squared, so no angle is ever taken.
+    cos_max2: f32,
+}
+
+impl Closeness {
+    fn of(limits: &GrowLimits) -> Closeness {
+        let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
+        Closeness {
+            min_sat: (limits.min_saturation * 255.0) as u8,
+            max_dv: (limits.max_value_diff * 255.0) as i32,
+            cos_max2: cos_max * cos_max,
+        }
+    }
+
+    /// Whether pixel facts `q` lie within the limits of the running hue vector sum (with its squared
+    /// length) and average value.
+    #[inline(always)]
+    fn near(&self, lut: &HsvLut, q: [u8; 4], hue_sum: (f32, f32), mean_len2: f32, avg_value: i32) -> bool {
+        let [qc, qs] = lut.hue_vec[usize::from(q[1])];
+        let along = qc * hue_sum.0 + qs * hue_sum.1;
+        along > 0.0 && along * along >= self.cos_max2 * mean_len2 && (i32::from(q[3]) - avg_value).abs() <= self.max_dv
+    }
+}
+
 /// The seed's optimistically expanding blobs of an RGB frame (see the module text).
 pub fn adaptive_blobs(
     rgb: &[u8],
@@ -282,14 +311,11 @@ pub fn adaptive_blobs(
     let take = |taken: &mut [u64], i: usize| taken[i >> 6] |= 1 << (i & 63);
     let mut stack: Vec<u32> = Vec::new();
     let mut blobs = Vec::new();
-    let min_sat = (limits.min_saturation * 255.0) as u8;
-    let max_dv = (limits.max_value_diff * 255.0) as i32;
-    // Hue closeness as a dot product with the running mean vector, squared, so no angle is ever taken.
-    let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
-    let cos_max2 = cos_max * cos_max;
+    let closeness = Closeness::of(limits);
+    let min_sat = closeness.min_sat;
     // Seeds are looked for at every other pixel of every other row: any 2×2 square holds one such
-    // pixel, so a blob of the least area worth keeping is still found, and the scan, which is most
-    // of the time of a frame, reads a quarter of it. Its test comes first and is the cheapest: one
+    // pixel, so every blob with a seed square of two by two pixels is still found, and the scan,
+    // which is most of the time of a frame, reads a quarter of it. Its test comes first and is the cheapest: one
     // bit of a table in L1; the taken bit and the saturation only for the few pixels that pass it.
     for row in (0..height).step_by(2) {
         let end = (row + 1) * width_px;
@@ -341,11 +367,7 @@ pub fn adaptive_blobs(
                     if q[2] < min_sat || hsv_lut.background[usize::from(q[0])] {
                         return;
                     }
-                    let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
-                    let along = qc * hue_x + qs * hue_y;
-                    let hue_close = along > 0.0 && along * along >= cos_max2 * mean_len2;
-                    let close = hue_close && (i32::from(q[3]) - avg_value).abs() <= max_dv;
-                    if q[0] == first_label || close {
+                    if q[0] == first_label || closeness.near(hsv_lut, q, (hue_x, hue_y), mean_len2, avg_value) {
                         take(taken, j);
                         stack.push(j as u32);
                     }
@@ -426,10 +448,8 @@ pub fn ring_blobs(
         let d = (x as f64 + 0.5 - centre_px.0).hypot(y as f64 + 0.5 - centre_px.1);
         d >= inner_px && d <= outer_px
     };
-    let min_sat = (limits.min_saturation * 255.0) as u8;
-    let max_dv = (limits.max_value_diff * 255.0) as i32;
-    let cos_max = libm::cos(limits.max_hue_diff_deg.to_radians()) as f32;
-    let cos_max2 = cos_max * cos_max;
+    let closeness = Closeness::of(limits);
+    let min_sat = closeness.min_sat;
     let mut taken = vec![false; bw * (y1 - y0)];
     let mut stack: Vec<(usize, usize)> = Vec::new();
     let mut out = Vec::new();
@@ -472,12 +492,7 @@ pub fn ring_blobs(
                     if q[2] < min_sat {
                         continue;
                     }
-                    let [qc, qs] = hsv_lut.hue_vec[usize::from(q[1])];
-                    let along = qc * hue_x + qs * hue_y;
-                    if along > 0.0
-                        && along * along >= cos_max2 * mean_len2
-                        && (i32::from(q[3]) - avg_value).abs() <= max_dv
-                    {
+                    if closeness.near(hsv_lut, q, (hue_x, hue_y), mean_len2, avg_value) {
                         taken[nk] = true;
                         stack.push((nx, ny));
                     }
