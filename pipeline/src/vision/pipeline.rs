@@ -1,7 +1,7 @@
 //! One camera's vision: a frame in, detections out.
 
 use super::blobs::{BlobStats, GrowLimits, HsvLut, adaptive_blobs, lut_blobs, ring_blobs};
-use super::colour::{ColourCalibration, HsvCell, HsvTable, LabelId, NO_LABEL, NearestRegionTable, RgbLut};
+use super::colour::{ColourCalibration, HsvCell, HsvTable, LabelId, NearestRegionTable, RgbLut};
 use super::patterns::{MatchLimits, PatternLabels, match_patterns};
 use crate::{CameraFrame, CameraModel, Detections, PatternLayout, PipelineError, PixelFormat};
 
@@ -47,12 +47,12 @@ impl Vision {
         let nearest = NearestRegionTable::build(&table);
         let hsv = HsvLut::build(&table);
         let labels = PatternLabels::from_table(&table)?;
+        let defined = table.defined_cells();
         let mean_hue = |label: LabelId| {
-            let (x, y) =
-                table.defined_cells().iter().filter(|(_, l)| *l == label).fold((0.0, 0.0), |(x, y), (c, _)| {
-                    let a = (f64::from(c.hue) + 0.5) / 64.0 * std::f64::consts::TAU;
-                    (x + libm::cos(a), y + libm::sin(a))
-                });
+            let (x, y) = defined.iter().filter(|(_, l)| *l == label).fold((0.0, 0.0), |(x, y), (c, _)| {
+                let a = (f64::from(c.hue) + 0.5) / 64.0 * std::f64::consts::TAU;
+                (x + libm::cos(a), y + libm::sin(a))
+            });
             libm::atan2(y, x).to_degrees().rem_euclid(360.0)
         };
         let marker_hues_deg = [(labels.pink, mean_hue(labels.pink)), (labels.green, mean_hue(labels.green))];
@@ -108,20 +108,19 @@ impl Vision {
             BlobMode::Adaptive => adaptive_blobs(&frame.data, w, &self.hsv, &self.table, &self.nearest, &self.grow),
             BlobMode::LookupTable => lut_blobs(&frame.data, w, &self.lut, self.grow.min_area_px),
         };
-        let (mut blobs_out, mut robots, mut balls) =
+        let (mut blob_msgs, mut robots, mut balls) =
             match_patterns(&blobs, camera, &self.table, self.labels, &self.layout, &self.matching);
         if self.mode == BlobMode::Adaptive
             && let Some(again) = self.second_look(&frame.data, w, camera, &blobs, &robots)
         {
-            (blobs_out, robots, balls) =
+            (blob_msgs, robots, balls) =
                 match_patterns(&again, camera, &self.table, self.labels, &self.layout, &self.matching);
         }
-        let blobs = blobs_out;
         Ok(Detections {
             camera_id: frame.camera_id,
             frame_seq: frame.frame_seq,
             capture_ns: frame.capture_ns,
-            blobs,
+            blobs: blob_msgs,
             robots,
             balls,
         })
@@ -178,7 +177,6 @@ impl Vision {
                     };
                     b
                 })
-                .filter(|b| b.label != NO_LABEL)
                 .collect();
             rings.push((c, outer_px, found));
         }
