@@ -1659,6 +1659,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     f.position_ratio,
                     mark(f.position_ratio <= 0.5)
                 );
+                println!(
+                    "    ours (commands known) {:8.3}, theirs {:.3}",
+                    f.own_position_ratio, f.opponent_position_ratio
+                );
                 println!("  velocity RMSE              {:8.1} mm/s (target <= 80) {}", vel, mark(vel <= 80.0));
                 println!(
                     "  own robots predicted       {:8.2} mm  (target <= 5)   {}   median {:.2} mm; {:.2} mm without commands",

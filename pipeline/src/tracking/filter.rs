@@ -286,18 +286,48 @@ impl AxisFilter {
     }
 
     /// Carries the filter to `time_ns` (a prior), shifted by a known control effect
-    /// (`d_position`, `d_velocity`) such as the ball's friction or a robot's commanded acceleration.
+    /// (`d_position`, `d_velocity`) such as the ball's friction.
     pub fn predict_to(&mut self, time_ns: TimeNs, accel_sigma: f64, d_position: f64, d_velocity: f64) {
-        let dt = seconds_between(self.time_ns, time_ns);
-        let model = ConstantVelocity::new(dt, accel_sigma);
         let shift = Vector2::new(d_position, d_velocity);
+        self.predict_modes(time_ns, [None, Some(accel_sigma)], [shift; 2]);
+    }
+
+    /// Carries the filter to `time_ns` with a robot's own command as the control input of the quiet
+    /// model, which becomes the robot doing as it was told: shifted by the commanded effect
+    /// (`d_position`, `d_velocity`), with `commanded_accel_sigma` for what the firmware and the
+    /// wheels make of it. The manoeuvring model keeps plain constant velocity with `accel_sigma`, so a
+    /// robot that does not do as told (blocked, bumped) is followed by it. A one-model filter takes
+    /// the command with `commanded_accel_sigma`.
+    pub fn predict_commanded(
+        &mut self,
+        time_ns: TimeNs,
+        accel_sigma: f64,
+        commanded_accel_sigma: f64,
+        d_position: f64,
+        d_velocity: f64,
+    ) {
+        let shift = Vector2::new(d_position, d_velocity);
+        if self.modes.is_some() {
+            self.predict_modes(time_ns, [Some(commanded_accel_sigma), Some(accel_sigma)], [shift, Vector2::zeros()]);
+        } else {
+            self.predict_modes(time_ns, [None, Some(commanded_accel_sigma)], [shift; 2]);
+        }
+    }
+
+    /// The prediction step: per model (quiet, manoeuvring) its acceleration sigma (`None`: the quiet
+    /// model's own) and control shift; a one-model filter takes the second of each.
+    fn predict_modes(&mut self, time_ns: TimeNs, sigmas: [Option<f64>; 2], shifts: [Vector2<f64>; 2]) {
+        let dt = seconds_between(self.time_ns, time_ns);
+        let accel_sigma = sigmas[1].unwrap_or(0.0);
+        let model = ConstantVelocity::new(dt, accel_sigma);
         let (x, p, modes) = match self.modes {
             None => {
                 let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
-                (prior.state() + shift, *prior.covariance(), None)
+                (prior.state() + shifts[1], *prior.covariance(), None)
             }
             Some(m) => {
-                let m = self.mix_and_predict(m, dt, accel_sigma, shift);
+                let sigmas = [sigmas[0].unwrap_or(m.quiet_accel_sigma), accel_sigma];
+                let m = self.mix_and_predict(m, dt, sigmas, shifts);
                 let (x, p) = m.combined(self.wrap);
                 (x, p, Some(m))
             }
@@ -330,14 +360,13 @@ impl AxisFilter {
 
     /// The IMM's interaction and prediction: each model starts from the mixture of both weighted by the
     /// chance of having switched into it over `dt_s`, then is carried by its own process noise.
-    fn mix_and_predict(&self, m: Modes, dt_s: f64, accel_sigma: f64, shift: Vector2<f64>) -> Modes {
+    fn mix_and_predict(&self, m: Modes, dt_s: f64, sigmas: [f64; 2], shifts: [Vector2<f64>; 2]) -> Modes {
         let dt = dt_s.max(0.0);
         let stay = [libm::exp(-dt / m.sojourn_s[0]), libm::exp(-dt / m.sojourn_s[1])];
         // switch[i][j]: from model i to model j.
         let switch = [[stay[0], 1.0 - stay[0]], [1.0 - stay[1], stay[1]]];
         let mut out = m;
-        let sigmas = [m.quiet_accel_sigma, accel_sigma];
-        for (j, sigma) in sigmas.into_iter().enumerate() {
+        for (j, (sigma, shift)) in sigmas.into_iter().zip(shifts).enumerate() {
             let into_j = [switch[0][j] * m.mu[0], switch[1][j] * m.mu[1]];
             let c = into_j[0] + into_j[1];
             let w = if c > 0.0 { [into_j[0] / c, into_j[1] / c] } else { [0.5, 0.5] };

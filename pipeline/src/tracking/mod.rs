@@ -25,4 +25,4 @@ mod tracker;
 pub(crate) use filter::seconds_between;
 pub use filter::{AxisFilter, FilterRejection, wrap_angle};
 pub use smooth::{SmoothedLog, SmoothedSample, SmoothedTrack, smooth_detections};
-pub use tracker::{BallTrack, RobotTrack, Tracker, TrackingConfig, TrackingCounters};
+pub use tracker::{BallTrack, CommandedMotion, CommandedShift, RobotTrack, Tracker, TrackingConfig, TrackingCounters};

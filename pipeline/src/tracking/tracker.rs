@@ -26,6 +26,12 @@ pub struct TrackingConfig {
     pub robot_mode_sojourn_s: [f64; 2],
     /// Robot turn process noise: random angular acceleration, one sigma, radians per second squared.
     pub robot_alpha_sigma_rad_per_s2: f64,
+    /// Process noise of our own robots while manoeuvring, whose commanded motion the world model
+    /// adds to each prediction, so only slip, bumps and what the firmware made of the command are
+    /// left to chance; millimetres per second squared.
+    pub robot_commanded_accel_sigma_mm_per_s2: f64,
+    /// The same for their turning, radians per second squared.
+    pub robot_commanded_alpha_sigma_rad_per_s2: f64,
     /// Ball process noise: random acceleration, one sigma, millimetres per second squared.
     pub ball_accel_sigma_mm_per_s2: f64,
     /// Gate: a detection further than this many sigmas (Mahalanobis) from its track is an outlier.
@@ -68,6 +74,8 @@ impl Default for TrackingConfig {
             robot_quiet_accel_sigma_mm_per_s2: 100.0,
             robot_mode_sojourn_s: [1.5, 0.2],
             robot_alpha_sigma_rad_per_s2: 40.0,
+            robot_commanded_accel_sigma_mm_per_s2: 100.0,
+            robot_commanded_alpha_sigma_rad_per_s2: 10.0,
             ball_accel_sigma_mm_per_s2: 1500.0,
             gate_sigmas: 6.0,
             birth_hits: 3,
@@ -123,6 +131,24 @@ pub struct TrackingCounters {
     /// Robot updates beyond the gate but within a collision's reach, followed with a loosened velocity.
     pub robot_bumps: u64,
 }
+
+/// What the commands sent to one of our robots make of its motion up to a time, beyond what the
+/// constant-velocity model carries it to: the control input of its filters' prediction.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CommandedShift {
+    /// Position, field frame, millimetres.
+    pub position_mm: [f64; 2],
+    /// Velocity, field frame, millimetres per second.
+    pub velocity_mm_per_s: [f64; 2],
+    /// Heading, radians.
+    pub heading_rad: f64,
+    /// Turn rate, radians per second.
+    pub omega_rad_per_s: f64,
+}
+
+/// The commanded shift of a track up to a time, where commands are known (see
+/// [`Tracker::on_detections_commanded`]).
+pub type CommandedMotion<'a> = dyn Fn(&RobotTrack, TimeNs) -> Option<CommandedShift> + 'a;
 
 /// One robot's filters.
 #[derive(Debug, Clone)]
@@ -341,6 +367,13 @@ impl Tracker {
 
     /// Takes one camera frame's detections.
     pub fn on_detections(&mut self, d: &Detections) {
+        self.on_detections_commanded(d, &|_, _| None);
+    }
+
+    /// Takes one camera frame's detections, with `commanded` telling how the commands sent to a
+    /// robot move it from its track's time to a later one (`None` for a robot whose commands are
+    /// not known); such a robot's filters predict with it and with the smaller commanded noise.
+    pub fn on_detections_commanded(&mut self, d: &Detections, commanded: &CommandedMotion<'_>) {
         self.counters.frames += 1;
         let t = d.capture_ns;
         let cam = self.cameras.entry(d.camera_id).or_default();
@@ -379,7 +412,7 @@ impl Tracker {
         let robots = self.valid_robots(&d.robots, offset);
         let updated: BTreeSet<(Team, u8)> = robots.iter().map(|r| (r.team, r.robot_id)).collect();
         for r in &robots {
-            self.robot_detection(d.camera_id, t, r, &updated, offset);
+            self.robot_detection(d.camera_id, t, r, &updated, offset, commanded);
         }
         self.ball_detection(d.camera_id, t, &d.balls, offset);
     }
@@ -480,6 +513,7 @@ impl Tracker {
         r: &RobotDetection,
         in_frame: &BTreeSet<(Team, u8)>,
         offset: [f64; 2],
+        commanded: &CommandedMotion<'_>,
     ) {
         let key = (r.team, r.robot_id);
         let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
@@ -546,6 +580,7 @@ impl Tracker {
             }
             bumped = true;
         }
+        let shift = commanded(track, at);
         let c = self.config.clone();
         let Some(track) = self.robots.get_mut(&key) else { return };
         // Offsets: residual of this camera against a track that another camera has just been updating.
@@ -561,9 +596,17 @@ impl Tracker {
             None
         };
         let snapshots = [track.x.snapshot(), track.y.snapshot(), track.heading.snapshot()];
-        track.x.predict_to(at, c.robot_accel_sigma_mm_per_s2, 0.0, 0.0);
-        track.y.predict_to(at, c.robot_accel_sigma_mm_per_s2, 0.0, 0.0);
-        track.heading.predict_to(at, c.robot_alpha_sigma_rad_per_s2, 0.0, 0.0);
+        let (accel, alpha) = (c.robot_accel_sigma_mm_per_s2, c.robot_alpha_sigma_rad_per_s2);
+        if let Some(s) = shift {
+            let (ca, cw) = (c.robot_commanded_accel_sigma_mm_per_s2, c.robot_commanded_alpha_sigma_rad_per_s2);
+            track.x.predict_commanded(at, accel, ca, s.position_mm[0], s.velocity_mm_per_s[0]);
+            track.y.predict_commanded(at, accel, ca, s.position_mm[1], s.velocity_mm_per_s[1]);
+            track.heading.predict_commanded(at, alpha, cw, s.heading_rad, s.omega_rad_per_s);
+        } else {
+            track.x.predict_to(at, accel, 0.0, 0.0);
+            track.y.predict_to(at, accel, 0.0, 0.0);
+            track.heading.predict_to(at, alpha, 0.0, 0.0);
+        }
         if bumped {
             track.x.loosen_velocity(c.robot_max_speed_mm_per_s / 2.0);
             track.y.loosen_velocity(c.robot_max_speed_mm_per_s / 2.0);

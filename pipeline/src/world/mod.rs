@@ -38,7 +38,9 @@
 
 mod ball;
 
-use crate::tracking::{BallTrack, RobotTrack, Tracker, TrackingConfig, TrackingCounters, seconds_between, wrap_angle};
+use crate::tracking::{
+    BallTrack, CommandedShift, RobotTrack, Tracker, TrackingConfig, TrackingCounters, seconds_between, wrap_angle,
+};
 use crate::{BallState, Detections, FieldGeometry, Possession, RobotCommands, RobotState, Team, TimeNs, WorldState};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, VecDeque};
@@ -175,9 +177,11 @@ impl WorldModel {
         self.tracker.counters()
     }
 
-    /// Takes one camera frame's detections.
+    /// Takes one camera frame's detections. Our robots' filters predict with the commands they
+    /// were sent, as [`predict`](WorldModel::predict) does.
     pub fn on_detections(&mut self, d: &Detections) {
-        self.tracker.on_detections(d);
+        let (config, commands) = (&self.config, &self.commands);
+        self.tracker.on_detections_commanded(d, &|t, to| commanded_shift(config, commands, t, to));
     }
 
     /// The commands just sent to our robots (robot frame: forward and left), in force from
@@ -299,97 +303,18 @@ impl WorldModel {
         let sent = self.commands.get(&t.robot_id).filter(|s| ours && !s.is_empty());
         match sent {
             Some(sent) if dt > 0.0 => {
-                let (pos, vel, heading, omega) = self.drive(t, now_ns, sent);
+                let (pos, vel, heading, omega) = drive(&self.config, t, now_ns, sent);
                 self.robot_state(t, now_ns, pos, Some((vel, omega)), heading)
             }
             _ => {
                 let pos = [t.x.position() + t.x.velocity() * dt, t.y.position() + t.y.velocity() * dt];
                 let heading = t.heading.position() + t.heading.velocity() * dt;
                 let mut vel = [t.x.velocity(), t.y.velocity()];
-                let pos = self.inside_walls(pos, &mut vel);
+                let pos = inside_walls(&self.config, pos, &mut vel);
                 let motion = (vel != [t.x.velocity(), t.y.velocity()]).then_some((vel, t.heading.velocity()));
                 self.robot_state(t, now_ns, pos, motion, heading)
             }
         }
-    }
-
-    /// A robot's centre held a radius inside the boundary walls, its velocity into a wall it reached stopped:
-    /// a robot hidden behind a goal line is not predicted through the wall.
-    fn inside_walls(&self, pos: [f64; 2], vel: &mut [f64; 2]) -> [f64; 2] {
-        let f = &self.config.field;
-        let r = self.config.robot.radius_mm;
-        let limits = [f.half_length_mm() + f.boundary_mm - r, f.half_width_mm() + f.boundary_mm - r];
-        let mut out = pos;
-        for axis in 0..2 {
-            if out[axis].abs() > limits[axis] {
-                out[axis] = limits[axis].copysign(out[axis]);
-                if vel[axis] * out[axis] > 0.0 {
-                    vel[axis] = 0.0;
-                }
-            }
-        }
-        out
-    }
-
-    /// Our robot from its last detection to `now_ns`: each command in force, reached under the limits.
-    fn drive(&self, t: &RobotTrack, now_ns: TimeNs, sent: &VecDeque<Sent>) -> ([f64; 2], [f64; 2], f64, f64) {
-        let lim = &self.config.robot;
-        let (mut px, mut py) = (t.x.position(), t.y.position());
-        let (mut vx, mut vy) = (t.x.velocity(), t.y.velocity());
-        let (mut heading, mut omega) = (t.heading.position(), t.heading.velocity());
-        let mut at = t.time_ns();
-        let step_ns = (PREDICT_STEP_S * 1e9) as i64;
-        // The same command and heading from one step to the next give the same target and turn:
-        // kept by their bits, so a step computes them only when they change.
-        let mut target_of: Option<([u64; 2], (f64, f64))> = None;
-        let mut turn_of: Option<(u64, (f64, f64))> = None;
-        while at < now_ns {
-            let h_ns = step_ns.min(now_ns.0 - at.0);
-            let h = h_ns as f64 * 1e-9;
-            // The command in force during this step: the newest sent before it, unless the link timed out.
-            let in_force = sent.iter().rev().find(|s| s.at_ns <= at);
-            let command = match in_force {
-                Some(s) if at.0 - s.at_ns.0 <= self.config.command_timeout_ns.0 => {
-                    Some((s.forward_mm_per_s, s.left_mm_per_s, s.omega_rad_per_s))
-                }
-                Some(_) => Some((0.0, 0.0, 0.0)),
-                // Nothing sent before this moment: the observed motion goes on.
-                None => None,
-            };
-            if let Some((fwd, left, w)) = command {
-                let key = [fwd.to_bits(), left.to_bits()];
-                let (mut tx, mut ty) = match target_of {
-                    Some((k, t)) if k == key => t,
-                    _ => {
-                        let t = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
-                        target_of = Some((key, t));
-                        t
-                    }
-                };
-                let (s, c) = match turn_of {
-                    Some((k, sc)) if k == heading.to_bits() => sc,
-                    _ => {
-                        let sc = (libm::sin(heading), libm::cos(heading));
-                        turn_of = Some((heading.to_bits(), sc));
-                        sc
-                    }
-                };
-                (tx, ty) = (c * tx - s * ty, s * tx + c * ty);
-                let (dvx, dvy) = clamp_norm(tx - vx, ty - vy, lim.max_accel_mm_per_s2 * h);
-                vx += dvx;
-                vy += dvy;
-                let w_target = w.clamp(-lim.max_omega_rad_per_s, lim.max_omega_rad_per_s);
-                omega += (w_target - omega).clamp(-lim.max_alpha_rad_per_s2 * h, lim.max_alpha_rad_per_s2 * h);
-            }
-            px += vx * h;
-            py += vy * h;
-            heading += omega * h;
-            let mut v = [vx, vy];
-            [px, py] = self.inside_walls([px, py], &mut v);
-            [vx, vy] = v;
-            at = TimeNs(at.0 + h_ns);
-        }
-        ([px, py], [vx, vy], wrap_angle(heading), omega)
     }
 
     /// The robot nearest the ball with the ball at its front within the gap; contested if robots of
@@ -417,13 +342,122 @@ impl WorldModel {
     }
 }
 
+/// A robot's centre held a radius inside the boundary walls, its velocity into a wall it reached stopped:
+/// a robot hidden behind a goal line is not predicted through the wall.
+fn inside_walls(config: &WorldConfig, pos: [f64; 2], vel: &mut [f64; 2]) -> [f64; 2] {
+    let f = &config.field;
+    let r = config.robot.radius_mm;
+    let limits = [f.half_length_mm() + f.boundary_mm - r, f.half_width_mm() + f.boundary_mm - r];
+    let mut out = pos;
+    for axis in 0..2 {
+        if out[axis].abs() > limits[axis] {
+            out[axis] = limits[axis].copysign(out[axis]);
+            if vel[axis] * out[axis] > 0.0 {
+                vel[axis] = 0.0;
+            }
+        }
+    }
+    out
+}
+
+/// Our robot from its track's time to `now_ns`: each command in force, reached under the limits.
+fn drive(
+    config: &WorldConfig,
+    t: &RobotTrack,
+    now_ns: TimeNs,
+    sent: &VecDeque<Sent>,
+) -> ([f64; 2], [f64; 2], f64, f64) {
+    let lim = &config.robot;
+    let (mut px, mut py) = (t.x.position(), t.y.position());
+    let (mut vx, mut vy) = (t.x.velocity(), t.y.velocity());
+    let (mut heading, mut omega) = (t.heading.position(), t.heading.velocity());
+    let mut at = t.time_ns();
+    let step_ns = (PREDICT_STEP_S * 1e9) as i64;
+    // The same command and heading from one step to the next give the same target and turn:
+    // kept by their bits, so a step computes them only when they change.
+    let mut target_of: Option<([u64; 2], (f64, f64))> = None;
+    let mut turn_of: Option<(u64, (f64, f64))> = None;
+    while at < now_ns {
+        let h_ns = step_ns.min(now_ns.0 - at.0);
+        let h = h_ns as f64 * 1e-9;
+        // The command in force during this step: the newest sent before it, unless the link timed out.
+        let in_force = sent.iter().rev().find(|s| s.at_ns <= at);
+        let command = match in_force {
+            Some(s) if at.0 - s.at_ns.0 <= config.command_timeout_ns.0 => {
+                Some((s.forward_mm_per_s, s.left_mm_per_s, s.omega_rad_per_s))
+            }
+            Some(_) => Some((0.0, 0.0, 0.0)),
+            // Nothing sent before this moment: the observed motion goes on.
+            None => None,
+        };
+        if let Some((fwd, left, w)) = command {
+            let key = [fwd.to_bits(), left.to_bits()];
+            let (mut tx, mut ty) = match target_of {
+                Some((k, t)) if k == key => t,
+                _ => {
+                    let t = clamp_norm(fwd, left, lim.max_speed_mm_per_s);
+                    target_of = Some((key, t));
+                    t
+                }
+            };
+            let (s, c) = match turn_of {
+                Some((k, sc)) if k == heading.to_bits() => sc,
+                _ => {
+                    let sc = (libm::sin(heading), libm::cos(heading));
+                    turn_of = Some((heading.to_bits(), sc));
+                    sc
+                }
+            };
+            (tx, ty) = (c * tx - s * ty, s * tx + c * ty);
+            let (dvx, dvy) = clamp_norm(tx - vx, ty - vy, lim.max_accel_mm_per_s2 * h);
+            vx += dvx;
+            vy += dvy;
+            let w_target = w.clamp(-lim.max_omega_rad_per_s, lim.max_omega_rad_per_s);
+            omega += (w_target - omega).clamp(-lim.max_alpha_rad_per_s2 * h, lim.max_alpha_rad_per_s2 * h);
+        }
+        px += vx * h;
+        py += vy * h;
+        heading += omega * h;
+        let mut v = [vx, vy];
+        [px, py] = inside_walls(config, [px, py], &mut v);
+        [vx, vy] = v;
+        at = TimeNs(at.0 + h_ns);
+    }
+    ([px, py], [vx, vy], wrap_angle(heading), omega)
+}
+
+/// How the commands sent to our robot `t` move it from its track's time to `to_ns`, beyond the
+/// constant-velocity model; `None` for another team's robot or before any command was in force.
+fn commanded_shift(
+    config: &WorldConfig,
+    commands: &BTreeMap<u8, VecDeque<Sent>>,
+    t: &RobotTrack,
+    to_ns: TimeNs,
+) -> Option<CommandedShift> {
+    if t.team != config.our_team || to_ns <= t.time_ns() {
+        return None;
+    }
+    let sent = commands.get(&t.robot_id)?;
+    sent.front().filter(|s| s.at_ns <= t.time_ns())?;
+    let dt = seconds_between(t.time_ns(), to_ns);
+    let (pos, vel, heading, omega) = drive(config, t, to_ns, sent);
+    let (vx, vy, w) = (t.x.velocity(), t.y.velocity(), t.heading.velocity());
+    Some(CommandedShift {
+        position_mm: [pos[0] - (t.x.position() + vx * dt), pos[1] - (t.y.position() + vy * dt)],
+        velocity_mm_per_s: [vel[0] - vx, vel[1] - vy],
+        heading_rad: wrap_angle(heading - (t.heading.position() + w * dt)),
+        omega_rad_per_s: omega - w,
+    })
+}
+
 fn clamp_norm(x: f64, y: f64, max: f64) -> (f64, f64) {
     // Well inside the limit by the squared norm (its rounding is far below the margin), the vector
     // is returned as it is, as the exact test below would return it.
     if (1e-100..=1e100).contains(&max) && x * x + y * y <= max * max * (1.0 - 1e-9) {
         return (x, y);
     }
-    let n = libm::hypot(x, y);
+    // Speeds and their changes are far from where squaring over- or underflows, so no hypot.
+    let n = libm::sqrt(x * x + y * y);
     if n > max && n > 0.0 { (x * max / n, y * max / n) } else { (x, y) }
 }
 

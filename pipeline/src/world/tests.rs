@@ -266,6 +266,63 @@ fn commands_drive_our_robots_prediction() {
     assert!(later.robots[0].vy_mm_per_s.abs() < 1.0, "{:?}", later.robots[0]);
 }
 
+/// Our robot's filters take the commands it was sent as the control input of their prediction:
+/// through a start, a cruise and a stop, the filtered track keeps closer to the truth than the same
+/// tracker told nothing, and still follows a robot that does not do as told (held against a wall).
+#[test]
+fn commands_are_the_control_input_of_our_robots_filters() {
+    let (mut told, mut blind) = (world(), world());
+    let mut rng = SeededRng::new(7, 0x7E57);
+    let command = |forward_mm_per_s| RobotCommands {
+        now_ns: TimeNs::ZERO,
+        commands: vec![RobotCommand {
+            robot_id: 2,
+            forward_mm_per_s,
+            left_mm_per_s: 0.0,
+            omega_rad_per_s: 0.0,
+            kick_mm_per_s: 0.0,
+            dribble: false,
+            path: vec![],
+        }],
+    };
+    // Facing +y. Still for a second, then told 1.5 m/s (reached under 3 m/s²) for a second, then told to stop;
+    // from 3.5 s on it is told to go again but held where it is.
+    let (mut y_mm, mut v_mm_per_s) = (0.0f64, 0.0f64);
+    let (mut sq_told, mut sq_blind, mut n) = (0.0, 0.0, 0u32);
+    let mut held_err_mm: f64 = 0.0;
+    for ms in 0..4500i64 {
+        let t = TimeNs::from_millis(ms);
+        if ms % 33 == 0 {
+            let forward = if (1000..2000).contains(&ms) || ms >= 3500 { 1500.0 } else { 0.0 };
+            let c = RobotCommands { now_ns: t, ..command(forward) };
+            told.on_commands(&c);
+        }
+        let target: f64 = if (1000..2000).contains(&ms) { 1500.0 } else { 0.0 };
+        v_mm_per_s += (target - v_mm_per_s).clamp(-3.0, 3.0);
+        y_mm += v_mm_per_s * 1e-3;
+        if ms % 16 != 0 {
+            continue;
+        }
+        let k = (ms / 16) as u32;
+        let d = robot(Team::Blue, 2, rng.gaussian(1.3), y_mm + rng.gaussian(1.3), std::f64::consts::FRAC_PI_2);
+        let f = Detections { camera_id: 0, frame_seq: k, capture_ns: t, blobs: vec![], robots: vec![d], balls: vec![] };
+        told.on_detections(&f);
+        blind.on_detections(&f);
+        let at = |w: &WorldModel| w.tracker().robots().next().map(|r| (r.x.position(), r.y.position()));
+        let (Some(a), Some(b)) = (at(&told), at(&blind)) else { continue };
+        if (500..3500).contains(&ms) {
+            sq_told += a.0.powi(2) + (a.1 - y_mm).powi(2);
+            sq_blind += b.0.powi(2) + (b.1 - y_mm).powi(2);
+            n += 1;
+        } else if ms >= 4000 {
+            held_err_mm = held_err_mm.max((a.1 - y_mm).abs());
+        }
+    }
+    let (rms_told, rms_blind) = ((sq_told / f64::from(n)).sqrt(), (sq_blind / f64::from(n)).sqrt());
+    assert!(rms_told < 0.8 * rms_blind, "told {rms_told:.3} mm, blind {rms_blind:.3} mm");
+    assert!(held_err_mm < 5.0, "a robot that does not obey is still followed: {held_err_mm:.2} mm off");
+}
+
 /// A camera that stops sending is marked stale; the other camera's robots go on; it recovers.
 #[test]
 fn stalled_camera_is_marked_and_recovers() {

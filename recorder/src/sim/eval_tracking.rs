@@ -54,6 +54,10 @@ pub struct TrackingFigures {
     pub filter_at_capture: ErrorRow,
     /// Filtered over raw robot position RMSE at capture (target ≤ 0.5).
     pub position_ratio: f64,
+    /// The same ratio for our robots alone, whose filters take their commands.
+    pub own_position_ratio: f64,
+    /// The same ratio for the opponents alone.
+    pub opponent_position_ratio: f64,
     /// At the tick time: the newest raw detection of each object.
     pub raw_at_now: ErrorRow,
     /// At the tick time: the filter without prediction.
@@ -188,6 +192,8 @@ pub fn tracking(
         raw_at_capture: acc.raw_capture.figures(false),
         filter_at_capture: acc.filter_capture.figures(true),
         position_ratio: acc.filter_capture.pos.value() / acc.raw_capture.pos.value(),
+        own_position_ratio: acc.team_capture[0][1].value() / acc.team_capture[0][0].value(),
+        opponent_position_ratio: acc.team_capture[1][1].value() / acc.team_capture[1][0].value(),
         raw_at_now: acc.raw_now.figures(false),
         filter_at_now: acc.filter_now.figures(true),
         predicted_at_now: acc.predicted_now.figures(true),
@@ -231,6 +237,8 @@ struct Acc {
     ticks: u64,
     raw_capture: Row,
     filter_capture: Row,
+    /// Per team (ours, theirs): raw and filtered position at capture.
+    team_capture: [[Rms; 2]; 2],
     raw_now: Row,
     filter_now: Row,
     predicted_now: Row,
@@ -398,6 +406,7 @@ fn capture_errors(
     let window = world.config().tracking.seen_window_ns;
     for r in &d.robots {
         let Some(t) = truth.robots.iter().find(|t| t.team == r.team && t.robot_id == r.robot_id) else { continue };
+        let side = usize::from(r.team != world.config().our_team);
         acc.raw_capture.pos.add(dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm));
         acc.raw_capture.heading.add(wrap_angle(r.heading_rad - t.heading_rad));
         let Some(track) = world
@@ -409,6 +418,8 @@ fn capture_errors(
         };
         let (x, y) = (track.x.position(), track.y.position());
         acc.filter_capture.pos.add(dist(x, y, t.x_mm, t.y_mm));
+        acc.team_capture[side][0].add(dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm));
+        acc.team_capture[side][1].add(dist(x, y, t.x_mm, t.y_mm));
         acc.filter_capture.vel.add(dist(track.x.velocity(), track.y.velocity(), t.vx_mm_per_s, t.vy_mm_per_s));
         acc.filter_capture.heading.add(wrap_angle(track.heading.position() - t.heading_rad));
         let err = (x - t.x_mm, y - t.y_mm);
