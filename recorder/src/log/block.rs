@@ -5,13 +5,16 @@ use super::records::{self, MessageHeader};
 use super::scan::{Block, BlockKind, ChannelInfo, MAX_RECORD_BYTES, SchemaInfo};
 use crate::RecorderError;
 use std::io::{Read, Seek, SeekFrom};
+use foxglove::bytes::Bytes;
+use std::ops::Range;
 use std::sync::Arc;
 
 /// One record found inside a block.
 pub(crate) enum Item {
     Schema(Arc<SchemaInfo>),
     Channel(Arc<ChannelInfo>),
-    Message { header: MessageHeader, data: Vec<u8> },
+    /// A message, its payload a view into the chunk it came in (no copy per message).
+    Message { header: MessageHeader, data: Bytes },
 }
 
 /// Chunks claiming up to this many uncompressed bytes are decompressed in one call (a wingers chunk is
@@ -47,7 +50,8 @@ pub(crate) fn parse_block(record: &[u8], path: &str, block: &Block) -> Result<Ve
     match &block.kind {
         BlockKind::Message => {
             let mut items = Vec::with_capacity(1);
-            push_record(&mut items, records::op::MESSAGE, record).map_err(|reason| RecorderError::BadRecord {
+            let record = Bytes::copy_from_slice(record);
+            push_record(&mut items, records::op::MESSAGE, &record, 0..record.len()).map_err(|reason| RecorderError::BadRecord {
                 path: path.to_owned(),
                 offset: block.offset,
                 reason,
@@ -98,6 +102,7 @@ pub(crate) fn parse_block(record: &[u8], path: &str, block: &Block) -> Result<Ve
                     )));
                 }
             }
+            let records = Bytes::from(records);
             let mut items = Vec::new();
             let mut at = 0usize;
             while at < records.len() {
@@ -111,7 +116,7 @@ pub(crate) fn parse_block(record: &[u8], path: &str, block: &Block) -> Result<Ve
                 let Some(end) = end.filter(|&e| e <= records.len()) else {
                     return Err(corrupt(format!("a record inside claims {len} bytes past the chunk's end")));
                 };
-                push_record(&mut items, opcode, &records[body_at..end]).map_err(corrupt)?;
+                push_record(&mut items, opcode, &records, body_at..end).map_err(corrupt)?;
                 at = end;
             }
             Ok(items)
@@ -119,14 +124,18 @@ pub(crate) fn parse_block(record: &[u8], path: &str, block: &Block) -> Result<Ve
     }
 }
 
-fn push_record(items: &mut Vec<Item>, opcode: u8, body: &[u8]) -> Result<(), String> {
+/// The record with `opcode` whose body is `records[body]`.
+fn push_record(items: &mut Vec<Item>, opcode: u8, records: &Bytes, body: Range<usize>) -> Result<(), String> {
+    let bytes = &records[body.clone()];
     // Schema, channel and message records matter to readers; indexes and the rest do not.
     match opcode {
-        records::op::SCHEMA => items.push(Item::Schema(Arc::new(records::schema(body)?))),
-        records::op::CHANNEL => items.push(Item::Channel(Arc::new(records::channel(body)?))),
+        records::op::SCHEMA => items.push(Item::Schema(Arc::new(records::schema(bytes)?))),
+        records::op::CHANNEL => items.push(Item::Channel(Arc::new(records::channel(bytes)?))),
         records::op::MESSAGE => {
-            let (header, data) = records::message(body)?;
-            items.push(Item::Message { header, data: data.to_vec() });
+            let (header, data) = records::message(bytes)?;
+            // The payload is the end of the body.
+            let data = records.slice(body.end - data.len()..body.end);
+            items.push(Item::Message { header, data });
         }
         _ => {}
     }

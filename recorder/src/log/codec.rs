@@ -40,13 +40,13 @@ pub(crate) fn decode(
     topic: &str,
     sequence: u32,
     publish_ns: u64,
-    data: Vec<u8>,
+    data: foxglove::bytes::Bytes,
 ) -> Result<Message, String> {
     if family != Family::CameraFrame {
         return Message::from_json(family, &data).map_err(|e| e.to_string());
     }
     let camera_id = camera_of_topic(topic).ok_or_else(|| format!("{topic} is not a /camera/{{id}}/image topic"))?;
-    let image = RawImage::decode(foxglove::bytes::Bytes::from(data)).map_err(|e| format!("protobuf: {e}"))?;
+    let image = RawImage::decode(data).map_err(|e| format!("protobuf: {e}"))?;
     let pixel_format = PixelFormat::from_name(&image.encoding).map_err(|e| e.to_string())?;
     let packed_row = image.width.saturating_mul(pixel_format.bytes_per_pixel());
     if image.step != packed_row {
@@ -80,13 +80,13 @@ mod tests {
         }
         let mut buf = Vec::new();
         encode(Message::CameraFrame(frame.clone()), &mut buf).unwrap();
-        let back = decode(Family::CameraFrame, "/camera/2/image", 77, 5_123_456_789, buf).unwrap();
+        let back = decode(Family::CameraFrame, "/camera/2/image", 77, 5_123_456_789, buf.into()).unwrap();
         assert_eq!(back, Message::CameraFrame(frame));
     }
 
     #[test]
     fn garbage_frame_is_an_error_not_a_panic() {
-        let err = decode(Family::CameraFrame, "/camera/0/image", 0, 0, vec![0xff; 7]).unwrap_err();
+        let err = decode(Family::CameraFrame, "/camera/0/image", 0, 0, vec![0xff; 7].into()).unwrap_err();
         assert!(err.contains("protobuf"), "{err}");
     }
 

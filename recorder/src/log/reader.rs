@@ -20,6 +20,7 @@ use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
 use std::fs::File;
 use std::io::{BufReader, Read, Seek};
 use std::path::Path;
+use foxglove::bytes::Bytes;
 use std::sync::Arc;
 
 /// Which messages to read.
@@ -61,8 +62,8 @@ pub struct RawMessage {
     pub log_time_ns: u64,
     /// Capture time.
     pub publish_time_ns: u64,
-    /// The payload.
-    pub data: Vec<u8>,
+    /// The payload, a view into the chunk it came in.
+    pub data: Bytes,
     /// Offset of the chunk or record that held it.
     pub block_offset: u64,
 }
@@ -89,7 +90,7 @@ struct Pending {
     channel_id: u16,
     sequence: u32,
     publish_time_ns: u64,
-    data: Vec<u8>,
+    data: Bytes,
     block_offset: u64,
 }
 
