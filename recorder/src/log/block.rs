@@ -4,8 +4,8 @@
 use super::records::{self, MessageHeader};
 use super::scan::{Block, BlockKind, ChannelInfo, MAX_RECORD_BYTES, SchemaInfo};
 use crate::RecorderError;
-use std::io::{Read, Seek, SeekFrom};
 use foxglove::bytes::Bytes;
+use std::io::{Read, Seek, SeekFrom};
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -14,7 +14,10 @@ pub(crate) enum Item {
     Schema(Arc<SchemaInfo>),
     Channel(Arc<ChannelInfo>),
     /// A message, its payload a view into the chunk it came in (no copy per message).
-    Message { header: MessageHeader, data: Bytes },
+    Message {
+        header: MessageHeader,
+        data: Bytes,
+    },
 }
 
 /// Chunks claiming up to this many uncompressed bytes are decompressed in one call (a wingers chunk is
@@ -51,11 +54,8 @@ pub(crate) fn parse_block(record: &[u8], path: &str, block: &Block) -> Result<Ve
         BlockKind::Message => {
             let mut items = Vec::with_capacity(1);
             let record = Bytes::copy_from_slice(record);
-            push_record(&mut items, records::op::MESSAGE, &record, 0..record.len()).map_err(|reason| RecorderError::BadRecord {
-                path: path.to_owned(),
-                offset: block.offset,
-                reason,
-            })?;
+            push_record(&mut items, records::op::MESSAGE, &record, 0..record.len())
+                .map_err(|reason| RecorderError::BadRecord { path: path.to_owned(), offset: block.offset, reason })?;
             Ok(items)
         }
         BlockKind::Chunk { .. } => {

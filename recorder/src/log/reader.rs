@@ -14,13 +14,13 @@ use super::scan::{BlockKind, ChannelInfo, LogIndex, ScanEnd, SchemaInfo, scan};
 use super::topics::VERSION_KEY;
 use super::writer::LogEntry;
 use crate::RecorderError;
+use foxglove::bytes::Bytes;
 use pipeline::{Family, TimeNs};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
 use std::fs::File;
 use std::io::{BufReader, Read, Seek};
 use std::path::Path;
-use foxglove::bytes::Bytes;
 use std::sync::Arc;
 
 /// Which messages to read.
