@@ -517,6 +517,22 @@ mod tests {
         }
     }
 
+    /// Before our kick-off every robot is sent to our half, the kicker too when the ball has been
+    /// knocked into theirs (it is put back on the centre spot before the kick).
+    #[test]
+    fn before_our_kickoff_nobody_is_sent_into_their_half() {
+        for ball in [(0.0, 0.0), (2500.0, 300.0)] {
+            let mut ai = ai();
+            ai.on_referee(&referee(RefereeCommand::PrepareKickoff(Team::Blue)));
+            let out = ai.tick(&world(ball));
+            assert_eq!(out.intents.len(), 6);
+            for i in &out.intents {
+                // Our side is negative x.
+                assert!(i.target.x <= 0.0, "ball at {ball:?}: robot {} sent to {:?}", i.robot_id, i.target);
+            }
+        }
+    }
+
     /// In play: one ball handler, the goalie in goal, every robot in exactly one leaf, field
     /// players' targets out of the defence areas, and the alternatives recorded.
     #[test]

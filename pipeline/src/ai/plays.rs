@@ -632,7 +632,12 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
         let kicker = best_handler(ctx, mem, &remaining).unwrap_or(remaining[0]);
         remaining.retain(|&id| id != kicker);
         let dir = (ctx.their_goal - ball).unit();
-        let spot = ball - dir * (g.front_mm + g.ball_radius_mm + 150.0);
+        let mut spot = ball - dir * (g.front_mm + g.ball_radius_mm + 150.0);
+        // The kicker may go into the centre circle before our kick-off, not into their half: a ball
+        // knocked away before the restart is put back on the centre spot, so it is not followed.
+        if matches!(ctx.phase, Phase::PrepareKickoff { ours: true }) && spot.x * ctx.own_side.sign() < 0.0 {
+            spot.x = 0.0;
+        }
         let mut intent = Intent::go_to(ctx, kicker, spot, dir.angle(), "line_up");
         intent.target = spot;
         intent.avoid_ball_mm = g.radius_mm + 40.0;
