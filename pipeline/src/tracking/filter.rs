@@ -289,7 +289,7 @@ impl AxisFilter {
     /// (`d_position`, `d_velocity`) such as the ball's friction.
     pub fn predict_to(&mut self, time_ns: TimeNs, accel_sigma: f64, d_position: f64, d_velocity: f64) {
         let shift = Vector2::new(d_position, d_velocity);
-        self.predict_modes(time_ns, [None, Some(accel_sigma)], [shift; 2]);
+        self.predict_modes(time_ns, None, accel_sigma, [shift; 2]);
     }
 
     /// Carries the filter to `time_ns` with a robot's own command as the control input of the quiet
@@ -308,17 +308,23 @@ impl AxisFilter {
     ) {
         let shift = Vector2::new(d_position, d_velocity);
         if self.modes.is_some() {
-            self.predict_modes(time_ns, [Some(commanded_accel_sigma), Some(accel_sigma)], [shift, Vector2::zeros()]);
+            self.predict_modes(time_ns, Some(commanded_accel_sigma), accel_sigma, [shift, Vector2::zeros()]);
         } else {
-            self.predict_modes(time_ns, [None, Some(commanded_accel_sigma)], [shift; 2]);
+            self.predict_modes(time_ns, None, commanded_accel_sigma, [shift; 2]);
         }
     }
 
-    /// The prediction step: per model (quiet, manoeuvring) its acceleration sigma (`None`: the quiet
-    /// model's own) and control shift; a one-model filter takes the second of each.
-    fn predict_modes(&mut self, time_ns: TimeNs, sigmas: [Option<f64>; 2], shifts: [Vector2<f64>; 2]) {
+    /// The prediction step: the quiet model's acceleration sigma (`None`: its own), the manoeuvring
+    /// one's, and each model's control shift (quiet, manoeuvring); a one-model filter takes the
+    /// manoeuvring sigma and the second shift.
+    fn predict_modes(
+        &mut self,
+        time_ns: TimeNs,
+        quiet_sigma: Option<f64>,
+        accel_sigma: f64,
+        shifts: [Vector2<f64>; 2],
+    ) {
         let dt = seconds_between(self.time_ns, time_ns);
-        let accel_sigma = sigmas[1].unwrap_or(0.0);
         let model = ConstantVelocity::new(dt, accel_sigma);
         let (x, p, modes) = match self.modes {
             None => {
@@ -326,7 +332,7 @@ impl AxisFilter {
                 (prior.state() + shifts[1], *prior.covariance(), None)
             }
             Some(m) => {
-                let sigmas = [sigmas[0].unwrap_or(m.quiet_accel_sigma), accel_sigma];
+                let sigmas = [quiet_sigma.unwrap_or(m.quiet_accel_sigma), accel_sigma];
                 let m = self.mix_and_predict(m, dt, sigmas, shifts);
                 let (x, p) = m.combined(self.wrap);
                 (x, p, Some(m))
