@@ -26,11 +26,13 @@ pub struct TrackingConfig {
     pub robot_mode_sojourn_s: [f64; 2],
     /// Robot turn process noise: random angular acceleration, one sigma, radians per second squared.
     pub robot_alpha_sigma_rad_per_s2: f64,
-    /// Process noise of our own robots while manoeuvring, whose commanded motion the world model
-    /// adds to each prediction, so only slip, bumps and what the firmware made of the command are
-    /// left to chance; millimetres per second squared.
+    /// Process noise of the quiet model of our own robots' x and y filters, which becomes the robot
+    /// doing as it was told: the world model adds the commanded motion to its prediction, so only
+    /// the slip and what the firmware made of the command are left to chance (the manoeuvring model
+    /// keeps constant velocity for a robot held or bumped); millimetres per second squared.
     pub robot_commanded_accel_sigma_mm_per_s2: f64,
-    /// The same for their turning, radians per second squared.
+    /// Process noise of our own robots' heading filters, which take the commanded turn; radians per
+    /// second squared.
     pub robot_commanded_alpha_sigma_rad_per_s2: f64,
     /// Ball process noise: random acceleration, one sigma, millimetres per second squared.
     pub ball_accel_sigma_mm_per_s2: f64,
