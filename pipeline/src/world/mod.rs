@@ -8,7 +8,8 @@
 //! observed velocity; our own robots by the commands they were sent since
 //! ([`on_commands`](WorldModel::on_commands)), reached under the robots'
 //! acceleration limits; the ball sliding then rolling, bouncing off the walls
-//! and robots, or carried on a dribbler. It reports uncertainties, ages,
+//! and robots, or carried on a dribbler. The same commands are the control
+//! input of our robots' filters as their detections come in. It reports uncertainties, ages,
 //! which cameras saw what, who has the ball, and which cameras have stalled.
 //!
 //! ```
