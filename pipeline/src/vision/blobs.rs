@@ -302,13 +302,54 @@ impl Closeness {
         }
     }
 
-    /// Whether pixel facts `q` lie within the limits of the running hue vector sum (with its squared
-    /// length) and average value.
+    /// Whether pixel facts `q` lie within the limits of a blob's running average `mean`.
     #[inline(always)]
-    fn near(&self, lut: &HsvLut, q: [u8; 4], hue_sum: (f32, f32), mean_len2: f32, avg_value: i32) -> bool {
+    fn near(&self, lut: &HsvLut, q: [u8; 4], mean: &Mean) -> bool {
         let [qc, qs] = lut.hue_vec[usize::from(q[1])];
-        let along = qc * hue_sum.0 + qs * hue_sum.1;
-        along > 0.0 && along * along >= self.cos_max2 * mean_len2 && (i32::from(q[3]) - avg_value).abs() <= self.max_dv
+        let along = qc * mean.hue_sum.0 + qs * mean.hue_sum.1;
+        along > 0.0 && along * along >= self.cos_max2 * mean.len2 && (i32::from(q[3]) - mean.value).abs() <= self.max_dv
+    }
+}
+
+/// A growing blob's colour sums: hue as a vector, saturation and value as numbers (both finders).
+#[derive(Debug, Clone, Copy, Default)]
+struct RunningColour {
+    hue_x: f32,
+    hue_y: f32,
+    value_sum: f32,
+    sat_sum: f32,
+}
+
+/// What a neighbour is tested against: the hue vector sum, its squared length, the average value.
+struct Mean {
+    hue_sum: (f32, f32),
+    len2: f32,
+    value: i32,
+}
+
+impl RunningColour {
+    fn add(&mut self, lut: &HsvLut, px: [u8; 4]) {
+        let [c, s] = lut.hue_vec[usize::from(px[1])];
+        self.hue_x += c;
+        self.hue_y += s;
+        self.value_sum += f32::from(px[3]);
+        self.sat_sum += f32::from(px[2]);
+    }
+
+    /// The running average over `count` pixels, for the closeness test.
+    fn mean(&self, count: u32) -> Mean {
+        Mean {
+            hue_sum: (self.hue_x, self.hue_y),
+            len2: self.hue_x * self.hue_x + self.hue_y * self.hue_y,
+            value: (self.value_sum / count as f32) as i32,
+        }
+    }
+
+    /// Average hue in degrees, saturation and value (0–1) over `count` pixels.
+    fn hsv(&self, count: u32) -> (f64, f64, f64) {
+        let n = count as f32;
+        let hue_deg = f64::from((libm::atan2f(self.hue_y, self.hue_x).to_degrees()).rem_euclid(360.0));
+        (hue_deg, f64::from(self.sat_sum / n) / 255.0, f64::from(self.value_sum / n) / 255.0)
     }
 }
 
@@ -357,8 +398,7 @@ pub fn adaptive_blobs(
             let first_label = first[0];
             let (x0, y0) = ((seed % width_px) as u32, (seed / width_px) as u32);
             let mut blob = BlobStats::new(first_label, x0, y0);
-            // Running sums: hue as a vector, value as a number.
-            let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            let mut colour = RunningColour::default();
             take(&mut taken, seed);
             stack.clear();
             stack.push(seed as u32);
@@ -372,14 +412,8 @@ pub fn adaptive_blobs(
                 let px = hsv_lut.get(&rgb[i * 3..i * 3 + 3]);
                 let (x, y) = ((i % width_px) as u32, (i / width_px) as u32);
                 blob.add(x, y);
-                let [c, s] = hsv_lut.hue_vec[usize::from(px[1])];
-                hue_x += c;
-                hue_y += s;
-                value_sum += f32::from(px[3]);
-                sat_sum += f32::from(px[2]);
-                let count = blob.area_px as f32;
-                let mean_len2 = hue_x * hue_x + hue_y * hue_y;
-                let avg_value = (value_sum / count) as i32;
+                colour.add(hsv_lut, px);
+                let mean = colour.mean(blob.area_px);
                 let try_join = |j: usize, taken: &mut [u64], stack: &mut Vec<u32>| {
                     if is_taken(taken, j) {
                         return;
@@ -388,7 +422,7 @@ pub fn adaptive_blobs(
                     if q[2] < min_sat || hsv_lut.background[usize::from(q[0])] {
                         return;
                     }
-                    if q[0] == first_label || closeness.near(hsv_lut, q, (hue_x, hue_y), mean_len2, avg_value) {
+                    if q[0] == first_label || closeness.near(hsv_lut, q, &mean) {
                         take(taken, j);
                         stack.push(j as u32);
                     }
@@ -410,10 +444,7 @@ pub fn adaptive_blobs(
                 continue;
             }
             // The blob's label from its average colour; the nearest region where nobody drew.
-            let count = blob.area_px as f32;
-            let hue_deg = f64::from((libm::atan2f(hue_y, hue_x).to_degrees()).rem_euclid(360.0));
-            let value = f64::from(value_sum / count) / 255.0;
-            let saturation = f64::from(sat_sum / count) / 255.0;
+            let (hue_deg, saturation, value) = colour.hsv(blob.area_px);
             let cell = HsvCell::of(hue_deg, saturation, value);
             let drawn = table.get(cell);
             let label = if drawn != NO_LABEL { drawn } else { nearest.get(cell) };
@@ -489,19 +520,14 @@ pub fn ring_blobs(
             }
             taken[k] = true;
             let mut blob = BlobStats::new(NO_LABEL, sx as u32, sy as u32);
-            let (mut hue_x, mut hue_y, mut value_sum, mut sat_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            let mut colour = RunningColour::default();
             stack.clear();
             stack.push((sx, sy));
             while let Some((x, y)) = stack.pop() {
                 let px = hsv_lut.get(&rgb[(y * width_px + x) * 3..(y * width_px + x) * 3 + 3]);
                 blob.add(x as u32, y as u32);
-                let [c, s] = hsv_lut.hue_vec[usize::from(px[1])];
-                hue_x += c;
-                hue_y += s;
-                value_sum += f32::from(px[3]);
-                sat_sum += f32::from(px[2]);
-                let mean_len2 = hue_x * hue_x + hue_y * hue_y;
-                let avg_value = (value_sum / blob.area_px as f32) as i32;
+                colour.add(hsv_lut, px);
+                let mean = colour.mean(blob.area_px);
                 let neighbours = [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)];
                 for (nx, ny) in neighbours {
                     if nx < x0 || nx >= x1 || ny < y0 || ny >= y1 {
@@ -516,7 +542,7 @@ pub fn ring_blobs(
                     if q[2] < min_sat {
                         continue;
                     }
-                    if closeness.near(hsv_lut, q, (hue_x, hue_y), mean_len2, avg_value) {
+                    if closeness.near(hsv_lut, q, &mean) {
                         taken[nk] = true;
                         stack.push((nx, ny));
                     }
@@ -525,10 +551,7 @@ pub fn ring_blobs(
             if blob.area_px < limits.min_area_px {
                 continue;
             }
-            let count = blob.area_px as f32;
-            let hue_deg = f64::from((libm::atan2f(hue_y, hue_x).to_degrees()).rem_euclid(360.0));
-            let hsv = (hue_deg, f64::from(sat_sum / count) / 255.0, f64::from(value_sum / count) / 255.0);
-            out.push(RingBlob { stats: blob, hsv });
+            out.push(RingBlob { hsv: colour.hsv(blob.area_px), stats: blob });
         }
     }
     out
