@@ -138,6 +138,45 @@ fn a_robot_takes_the_ball_on_its_dribbler_and_kicks_it() {
     assert!(events.iter().any(|e| matches!(e, recorder::sim::PhysicsEvent::Kick { .. })));
 }
 
+/// A robot that runs into a dribbled ball knocks it off, and the dribbler cannot grip it again
+/// at once: before, the holder took it back in the same step, so a dribbler could not be tackled.
+#[test]
+fn a_robot_running_into_a_dribbled_ball_knocks_it_off() {
+    let p0 = Preset::load("small-2005").unwrap();
+    let front = p0.robot.front_mm + p0.ball.radius_mm;
+    let mut p = Physics::new(p0.field, p0.robot, p0.ball, 1, 1);
+    p.slip = false;
+    let holder = p.index_of(Team::Yellow, 0).unwrap();
+    let tackler = p.index_of(Team::Blue, 0).unwrap();
+    p.robots[holder].pos = V2::new(0.0, 0.0);
+    p.robots[holder].heading_rad = 0.0;
+    p.robots[tackler].pos = V2::new(600.0, 40.0);
+    p.robots[tackler].heading_rad = std::f64::consts::PI;
+    p.place_ball(V2::new(front, 0.0));
+    let mut motors = vec![MotorCommand::default(); p.robots.len()];
+    motors[holder] = MotorCommand { dribble: true, ..Default::default() };
+    let mut events = Vec::new();
+    for _ in 0..200 {
+        p.step(0.001, &motors, &mut events);
+    }
+    assert_eq!(p.ball.held_by, Some((Team::Yellow, 0)), "the dribbler holds the ball");
+    // The tackler drives into the ball, dribbler off: a bump, not a take.
+    motors[tackler] = MotorCommand { forward_mm_per_s: 800.0, ..Default::default() };
+    let mut knocked_at = None;
+    for step in 0..1500 {
+        p.step(0.001, &motors, &mut events);
+        if knocked_at.is_none() && p.ball.held_by.is_none() {
+            knocked_at = Some(step);
+        }
+        if let Some(at) = knocked_at
+            && step < at + 250
+        {
+            assert_ne!(p.ball.held_by, Some((Team::Yellow, 0)), "gripped again {} ms after the knock", step - at);
+        }
+    }
+    assert!(knocked_at.is_some(), "the ball never came off the dribbler");
+}
+
 #[test]
 fn stability_control_reduces_drift() {
     let preset = Preset::load("div-b").unwrap();

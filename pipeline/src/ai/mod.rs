@@ -559,6 +559,28 @@ mod tests {
         assert!(!split.alternatives.is_empty() && !split.reason.is_empty());
     }
 
+    /// Against an opponent with the ball near our goal, the goalie stands where the opponent's
+    /// heading crosses the goal line: a robot can only kick the way it faces.
+    #[test]
+    fn the_goalie_covers_the_corner_the_ball_holder_faces() {
+        let goalie_y = |aim_y: f64| {
+            let mut ai = ai();
+            ai.on_referee(&referee(RefereeCommand::ForceStart));
+            let holder = Vec2::new(-3200.0, 0.0);
+            let heading = (Vec2::new(-4500.0, aim_y) - holder).angle();
+            let ball = holder + Vec2::from_angle(heading) * 94.0;
+            let mut w = world((ball.x, ball.y));
+            let r = w.robots.iter_mut().find(|r| r.team == Team::Yellow && r.robot_id == 1).unwrap();
+            (r.x_mm, r.y_mm, r.heading_rad) = (holder.x, holder.y, heading);
+            let out = ai.tick(&w);
+            out.intents.iter().find(|i| i.robot_id == 0).unwrap().target.y
+        };
+        assert!(goalie_y(350.0) > 250.0, "{}", goalie_y(350.0));
+        assert!(goalie_y(-350.0) < -250.0, "{}", goalie_y(-350.0));
+        // Facing the middle, the goalie stays in the middle.
+        assert!(goalie_y(0.0).abs() < 60.0, "{}", goalie_y(0.0));
+    }
+
     /// The same world twice gives the same roles: the current assignment is kept.
     #[test]
     fn roles_do_not_thrash_on_a_still_world() {

@@ -218,15 +218,17 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
 
 /// The opponent holding the ball on its dribbler, if one is.
 pub fn opponent_on_ball(ctx: &Ctx) -> Option<Vec2> {
+    opponent_holding(ctx).map(|b| b.pos)
+}
+
+/// The opponent holding the ball on its dribbler, with its heading, if one is.
+fn opponent_holding<'a>(ctx: &'a Ctx) -> Option<&'a super::Body> {
     let ball = ctx.ball?;
     let g = &ctx.cfg.robot;
-    ctx.theirs
-        .iter()
-        .find(|b| {
-            let local = (ball - b.pos).rotate(-b.heading_rad);
-            local.x > 0.0 && local.x <= g.front_mm + g.ball_radius_mm + 30.0 && local.y.abs() <= 50.0
-        })
-        .map(|b| b.pos)
+    ctx.theirs.iter().find(|b| {
+        let local = (ball - b.pos).rotate(-b.heading_rad);
+        local.x > 0.0 && local.x <= g.front_mm + g.ball_radius_mm + 30.0 && local.y.abs() <= 50.0
+    })
 }
 
 /// Win the ball from an opponent who holds it: come round to the side of
@@ -305,11 +307,17 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
         let line_x = ctx.own_goal.x + out.x * (g.radius_mm + 40.0);
         let free_rolling = opponent_on_ball(ctx).is_none() && v.norm() > 1000.0;
         let crossing = (v.x.abs() > 1e-6).then(|| (line_x - ball.x) / v.x).filter(|t| *t > 0.0 && *t < 1.5);
-        let y = match crossing {
+        // A robot can only kick the way it faces: where its heading crosses our line.
+        let faced = opponent_holding(ctx).and_then(|h| {
+            let dir = Vec2::from_angle(h.heading_rad);
+            (dir.x * out.x < -0.2).then(|| ball.y + dir.y * (line_x - ball.x) / dir.x)
+        });
+        let y = match (crossing, faced) {
             // A ball already on its way: be where it crosses the line.
-            Some(t) if free_rolling && v.dot(-out) > 300.0 => ball.y + v.y * t,
+            (Some(t), _) if free_rolling && v.dot(-out) > 300.0 => ball.y + v.y * t,
+            (_, Some(y)) if y.abs() < f.goal_width_mm / 2.0 + g.radius_mm => y,
             // Otherwise on the bisector of the angle the posts make from the ball.
-            _ => {
+            (_, _) => {
                 let half = f.goal_width_mm / 2.0;
                 let u1 = (ctx.own_goal + Vec2::new(0.0, -half) - ball).unit();
                 let u2 = (ctx.own_goal + Vec2::new(0.0, half) - ball).unit();

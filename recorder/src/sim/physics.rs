@@ -71,7 +71,13 @@ pub struct BallBody {
     pub roll_below_mm_per_s: f64,
     /// The robot holding it with its dribbler.
     pub held_by: Option<(Team, u8)>,
+    /// A robot whose dribbler lost its grip to a knock, and the seconds until it may grip again.
+    pub knocked_off: Option<((Team, u8), f64)>,
 }
+
+/// How long a dribbler that had the ball knocked off cannot grip it again, seconds. Without
+/// it the holder takes the ball back in the same step and a dribbled ball cannot be tackled.
+const REGRIP_AFTER_KNOCK_S: f64 = 0.3;
 
 /// Something that happened in a step, for the referee and the log.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -155,7 +161,14 @@ impl Physics {
             robot_spec,
             ball_spec,
             robots,
-            ball: BallBody { pos: V2::ZERO, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None },
+            ball: BallBody {
+                pos: V2::ZERO,
+                vel: V2::ZERO,
+                sliding: false,
+                roll_below_mm_per_s: 0.0,
+                held_by: None,
+                knocked_off: None,
+            },
             last_touch: None,
             slip: true,
             rng,
@@ -171,7 +184,8 @@ impl Physics {
 
     /// Puts the ball at rest at `pos` (referee placement).
     pub fn place_ball(&mut self, pos: V2) {
-        self.ball = BallBody { pos, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None };
+        self.ball =
+            BallBody { pos, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None, knocked_off: None };
         self.ball_in_goal = false;
         self.goal_reported = false;
     }
@@ -305,6 +319,12 @@ impl Physics {
         let br = self.ball_spec.radius_mm;
         let spec = self.robot_spec.clone();
         let before = self.ball.pos;
+        if let Some((_, left_s)) = &mut self.ball.knocked_off {
+            *left_s -= dt_s;
+            if *left_s <= 0.0 {
+                self.ball.knocked_off = None;
+            }
+        }
         // A held ball follows its robot until the dribbler stops, the robot kicks,
         // or something knocks it off: another robot, a wall or a goal.
         if let Some((team, id)) = self.ball.held_by {
@@ -316,12 +336,15 @@ impl Physics {
             let robot = self.robots[i].clone();
             self.ball.pos = self.front_point(&robot);
             self.ball.vel = robot.vel;
-            let knocked = self
+            let bumped = self
                 .robots
                 .iter()
                 .enumerate()
-                .any(|(j, o)| j != i && o.active && o.pos.dist(self.ball.pos) < spec.radius_mm + br)
-                || !self.ball_fits(self.ball.pos);
+                .any(|(j, o)| j != i && o.active && o.pos.dist(self.ball.pos) < spec.radius_mm + br);
+            let knocked = bumped || !self.ball_fits(self.ball.pos);
+            if bumped && m.kick_mm_per_s <= 0.0 {
+                self.ball.knocked_off = Some(((team, id), REGRIP_AFTER_KNOCK_S));
+            }
             if m.kick_mm_per_s > 0.0 && !knocked {
                 self.kick(i, m.kick_mm_per_s, events);
             } else if !m.dribble || knocked {
@@ -368,7 +391,8 @@ impl Physics {
                     self.kick(i, m.kick_mm_per_s, events);
                     continue;
                 }
-                if m.dribble {
+                let regrip_blocked = self.ball.knocked_off.is_some_and(|(who, _)| who == (r.team, r.robot_id));
+                if m.dribble && !regrip_blocked {
                     self.ball.held_by = Some((r.team, r.robot_id));
                     self.ball.pos = self.front_point(&r);
                     self.ball.vel = r.vel;
