@@ -262,6 +262,15 @@ impl Ctx<'_> {
     }
 }
 
+/// Whether `p` lies within the defence area on `side` grown by `margin_mm` (a rectangle, as
+/// the referee judges a robot partly inside).
+pub(crate) fn near_defence_area(f: &FieldGeometry, side: Side, p: Vec2, margin_mm: f64) -> bool {
+    let depth = f.half_length_mm() - p.x * side.sign();
+    depth <= f.defence_depth_mm + margin_mm
+        && depth >= -f.boundary_mm
+        && p.y.abs() <= f.defence_width_mm / 2.0 + margin_mm
+}
+
 /// `p` moved out of both defence areas, grown by `margin_mm`.
 fn keep_out_of_defence_areas(f: &FieldGeometry, p: Vec2, margin_mm: f64) -> Vec2 {
     let p = push_out_of_defence_area(f, Side::Negative, p, margin_mm);
@@ -579,6 +588,49 @@ mod tests {
         assert!(goalie_y(-350.0) < -250.0, "{}", goalie_y(-350.0));
         // Facing the middle, the goalie stays in the middle.
         assert!(goalie_y(0.0).abs() < 60.0, "{}", goalie_y(0.0));
+    }
+
+    /// A ball just outside their defence area can only be touched from inside its margin (a
+    /// foul): the ball handler holds off a little way back instead of driving onto it.
+    #[test]
+    fn nobody_touches_a_ball_on_the_edge_of_a_defence_area() {
+        let mut ai = ai();
+        ai.on_referee(&referee(RefereeCommand::ForceStart));
+        let ball = Vec2::new(3550.0, 0.0);
+        let mut w = world((ball.x, ball.y));
+        // Our robot 1 right behind the ball, facing their goal: it would push the ball on.
+        let r = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 1).unwrap();
+        (r.x_mm, r.y_mm, r.heading_rad) = (ball.x - 160.0, 0.0, 0.0);
+        let out = ai.tick(&w);
+        let f = FieldGeometry::division_b();
+        for i in out.intents.iter().filter(|i| i.robot_id != 0) {
+            let touches = i.avoid_ball_mm == 0.0 && i.target.dist(ball) < 300.0;
+            assert!(!touches, "robot {} goes onto the ball: {i:?}", i.robot_id);
+            assert!(!f.in_defence_area(Side::Positive, i.target.point()), "{i:?}");
+        }
+        let handler = out.intents.iter().find(|i| i.robot_id == 1).unwrap();
+        assert_eq!(handler.action, "hold_off", "{handler:?}");
+        assert!(handler.avoid_ball_mm > 0.0);
+    }
+
+    /// In a stop the goalie keeps the distance from the ball too (at half time it crosses the
+    /// field past the ball), and before our kick-off the kicker slows as it reaches the ball.
+    #[test]
+    fn the_goalie_keeps_clear_in_a_stop_and_the_kicker_lines_up_slowly() {
+        let mut stopped = ai();
+        stopped.on_referee(&referee(RefereeCommand::Stop));
+        let out = stopped.tick(&world((0.0, 0.0)));
+        let goalie = out.intents.iter().find(|i| i.robot_id == 0).unwrap();
+        assert!(goalie.avoid_ball_mm >= 500.0, "{goalie:?}");
+
+        let mut kickoff = ai();
+        kickoff.on_referee(&referee(RefereeCommand::PrepareKickoff(Team::Blue)));
+        let mut w = world((0.0, 0.0));
+        let r = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 3).unwrap();
+        (r.x_mm, r.y_mm) = (-450.0, 0.0);
+        let out = kickoff.tick(&w);
+        let kicker = out.intents.iter().find(|i| i.action == "line_up").expect("a kicker lines up");
+        assert!(kicker.max_speed_mm_per_s < 1200.0, "{kicker:?}");
     }
 
     /// The same world twice gives the same roles: the current assignment is kept.

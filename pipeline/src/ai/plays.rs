@@ -6,7 +6,7 @@ use super::eval::{best_shot, lane_clearance, logistic, travel_time_s};
 use super::skills::{self, Aim, Intent};
 use super::{Ctx, Phase};
 use crate::geom::Vec2;
-use crate::{Alternative, DecisionNode, TimeNs};
+use crate::{Alternative, DecisionNode, Side, TimeNs};
 use std::collections::BTreeMap;
 
 /// A pass in flight: the receiver keeps the ball-handling role until it arrives.
@@ -106,6 +106,32 @@ pub(super) fn root(ctx: &Ctx, mem: &mut Memory) -> (DecisionNode, Vec<Intent>) {
     root.children = children;
     (root, intents)
 }
+
+/// A field player's intent, unless it would touch the ball while partly inside a defence area
+/// (a foul): then it holds off a little way back. A ball on our own area's edge is the goalie's.
+fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
+    let (Some(ball), Some(me)) = (ctx.ball, ctx.our(intent.robot_id)) else { return intent };
+    if !intent.avoid_defence_areas || intent.halt || intent.avoid_ball_mm > 0.0 {
+        return intent;
+    }
+    let g = &ctx.cfg.robot;
+    let reach = g.front_mm + g.ball_radius_mm;
+    // Where the robot stands when it meets the ball: on it when close, else at its target.
+    let contact = if me.pos.dist(ball) < 400.0 { ball - (ball - me.pos).unit() * reach } else { intent.target };
+    let foul = [Side::Negative, Side::Positive]
+        .into_iter()
+        .any(|side| super::near_defence_area(&ctx.cfg.field, side, contact, g.radius_mm + FOUL_MARGIN_MM));
+    if !foul {
+        return intent;
+    }
+    let spot = ball + (me.pos - ball).unit() * (reach + 300.0);
+    let mut held = Intent::go_to(ctx, intent.robot_id, spot, (ball - spot).angle(), "hold_off");
+    held.avoid_ball_mm = held.avoid_ball_mm.max(g.radius_mm + 60.0);
+    held
+}
+
+/// How far beyond the robot's radius a touch is kept from the defence areas, millimetres.
+const FOUL_MARGIN_MM: f64 = 30.0;
 
 /// The estimated chance that we get to the ball first.
 fn ball_chance(ctx: &Ctx, handler: Option<u8>) -> f64 {
@@ -377,7 +403,7 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
         aim = Aim::Pass { to };
         aim_reason = "no open shot: play it forward".into();
     }
-    let handler_intent = skills::handle_ball(ctx, handler, aim);
+    let handler_intent = without_foul(ctx, skills::handle_ball(ctx, handler, aim));
     let mut handler_node = leaf(&handler_intent, attack_est);
     handler_node.behaviour = "ball_handler".into();
     handler_node.reason = format!("{}: {aim_reason}", handler_intent.action);
@@ -396,7 +422,7 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
     let mut defence_ids = Vec::new();
     let mut attack_ids = vec![handler];
     for (id, (role, spot, threat)) in &assignment {
-        let mut intent = match *role {
+        let intent = match *role {
             "receive" => {
                 let spot = match mem.pass {
                     Some(p) if p.receiver == *id => p.spot,
@@ -412,6 +438,7 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
             }
             _ => skills::mark(ctx, *id, threat.unwrap_or(*spot)),
         };
+        let mut intent = without_foul(ctx, intent);
         if kickoff {
             let s = ctx.own_side.sign();
             if intent.target.x * s < g.radius_mm + 50.0 {
@@ -619,6 +646,11 @@ fn permute(items: &mut [usize], k: usize, n: usize, visit: &mut impl FnMut(&[usi
     }
 }
 
+/// The kicker's speed when it reaches its spot behind the ball, millimetres per second, and how
+/// much faster it may go per millimetre still to go (per second).
+const LINE_UP_SPEED_MM_PER_S: f64 = 500.0;
+const LINE_UP_SPEED_PER_S: f64 = 1.5;
+
 /// Stopped play and the other side's restarts: a defensive shape clear of
 /// the ball; for our own restarts a kicker lines up behind it.
 fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Intent>) {
@@ -641,6 +673,13 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
         let mut intent = Intent::go_to(ctx, kicker, spot, dir.angle(), "line_up");
         intent.target = spot;
         intent.avoid_ball_mm = g.radius_mm + 40.0;
+        // Slow on the last metre: the spot is a hand's width from the ball, and a robot that
+        // arrives at speed overshoots by what vision and the radio lag and knocks the ball away
+        // before the restart.
+        if let Some(me) = ctx.our(kicker) {
+            let slow = LINE_UP_SPEED_MM_PER_S + LINE_UP_SPEED_PER_S * me.pos.dist(spot);
+            intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(slow);
+        }
         children.push(leaf(&intent, 0.5));
         intents.push(intent);
         mem.handler = Some(kicker);

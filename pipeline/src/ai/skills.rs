@@ -283,6 +283,10 @@ pub fn mark(ctx: &Ctx, id: u8, opponent: Vec2) -> Intent {
     Intent::go_to(ctx, id, spot, (ball - spot).angle(), "mark")
 }
 
+/// How far outside our defence area a slow ball is still the goalie's to clear, millimetres:
+/// a field player touching it there would be partly inside the area.
+const GOALIE_CLEARS_BEYOND_AREA_MM: f64 = 250.0;
+
 /// The goalie: on the goal line where the ball would cross it, out to
 /// narrow the angle, and clearing a slow ball in the defence area.
 pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
@@ -292,7 +296,11 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
     let ball = ctx.ball.unwrap_or(Vec2::ZERO);
     let v = ctx.ball_vel;
     let out = -ctx.own_goal.unit();
-    let slow_in_area = v.norm() < 400.0 && f.in_defence_area(ctx.own_side, ball.point());
+    // A ball on the area's edge too: no field player may touch it there.
+    let slow_in_area = v.norm() < 400.0
+        && (f.in_defence_area(ctx.own_side, ball.point())
+            || (opponent_on_ball(ctx).is_none()
+                && super::near_defence_area(f, ctx.own_side, ball, GOALIE_CLEARS_BEYOND_AREA_MM)));
     let mut intent = if slow_in_area && ctx.ball.is_some() {
         let to = Vec2::new(0.0, if ball.y >= 0.0 { f.half_width_mm() * 0.8 } else { -f.half_width_mm() * 0.8 });
         let mut intent = handle_ball(ctx, id, Aim::Clear { to });
@@ -328,7 +336,9 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
         let spot = Vec2::new(line_x, y.clamp(-reach, reach));
         let mut intent = Intent::go_to(ctx, id, spot, (ball - r.pos).angle(), "guard");
         intent.target = spot;
-        intent.avoid_ball_mm = 0.0;
+        // The goalie keeps the distance from the ball in stops like everyone (its way back to
+        // goal at half time crosses the centre spot).
+        intent.avoid_ball_mm = ctx.ball_clearance();
         intent
     };
     intent.avoid_defence_areas = false;
