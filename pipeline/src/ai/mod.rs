@@ -394,6 +394,13 @@ impl Ai {
                 }
             }
         }
+        let mut ball_vel = world.ball.as_ref().map(|b| Vec2::new(b.vx_mm_per_s, b.vy_mm_per_s)).unwrap_or(Vec2::ZERO);
+        // A ball knocked away before our kick-off is put back on the centre spot for the kick:
+        // line up for that, not for where it rolls.
+        if matches!(self.game.phase(), Phase::PrepareKickoff { ours: true }) {
+            ball = Some(Vec2::ZERO);
+            ball_vel = Vec2::ZERO;
+        }
         let body = |r: &crate::RobotState| Body {
             robot_id: r.robot_id,
             pos: Vec2::new(r.x_mm, r.y_mm),
@@ -417,7 +424,7 @@ impl Ai {
             own_goal,
             their_goal: -own_goal,
             ball,
-            ball_vel: world.ball.as_ref().map(|b| Vec2::new(b.vx_mm_per_s, b.vy_mm_per_s)).unwrap_or(Vec2::ZERO),
+            ball_vel,
             ours,
             theirs,
             draws: self.learner.as_ref().map(Learner::draws),

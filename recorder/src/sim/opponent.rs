@@ -101,7 +101,8 @@ pub fn plan(
                     if r.robot_id == goalie_id {
                         spot = own_goal - own_goal.unit() * 150.0;
                     }
-                    go_to(r, spot, (ball - r.pos).angle(), spec.max_speed_mm_per_s)
+                    // Round the ball, not through it: only the kicker may touch it.
+                    keep_away(r, ball, spot, spec.max_speed_mm_per_s)
                 }
             }
             PlayState::FreeKick(kicker) if kicker != team => {
