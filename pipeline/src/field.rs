@@ -92,6 +92,13 @@ impl FieldGeometry {
         behind > 0.0 && behind <= self.goal_depth_mm && p.y_mm.abs() < self.goal_width_mm / 2.0
     }
 
+    /// Whether a point lies within the defence area on `side` grown by `margin_mm` on its
+    /// three field sides (a rectangle, as a robot partly inside one is judged).
+    pub fn near_defence_area(&self, side: Side, p: Point2Mm, margin_mm: f64) -> bool {
+        let depth = self.half_length_mm() - p.x_mm * side.sign();
+        depth <= self.defence_depth_mm + margin_mm && p.y_mm.abs() <= self.defence_width_mm / 2.0 + margin_mm
+    }
+
     /// Whether a point lies in the defence area on `side`.
     pub fn in_defence_area(&self, side: Side, p: Point2Mm) -> bool {
         let depth = self.half_length_mm() - p.x_mm * side.sign();
@@ -144,6 +151,10 @@ mod tests {
         assert!(!f.in_goal(Side::Negative, p(4550.0, 0.0)));
         assert!(f.in_defence_area(Side::Negative, p(-4000.0, 900.0)));
         assert!(!f.in_defence_area(Side::Negative, p(-3400.0, 0.0)), "1.1 m from the goal line");
+        assert!(f.near_defence_area(Side::Negative, p(-3400.0, 0.0), 100.0), "within the margin");
+        assert!(!f.near_defence_area(Side::Negative, p(-3400.0, 0.0), 90.0));
+        assert!(f.near_defence_area(Side::Positive, p(4400.0, -1080.0), 90.0), "beside it");
+        assert!(!f.near_defence_area(Side::Positive, p(-4400.0, 0.0), 90.0), "the other side");
         assert!(f.contains(p(4500.0, -3000.0)) && !f.contains(p(4501.0, 0.0)));
         assert!(f.inside_walls(p(4700.0, 3200.0)) && !f.inside_walls(p(4900.0, 0.0)));
     }

@@ -337,11 +337,8 @@ impl Match {
                 && on_ball
                 && matches!(play, PlayState::Running | PlayState::FreeKick(_) | PlayState::Kickoff(_))
             {
-                let partly_inside = |side: pipeline::Side| {
-                    let depth = f.half_length_mm() - r.pos.x * side.sign();
-                    let reach = physics.robot_spec.radius_mm;
-                    depth <= f.defence_depth_mm + reach && r.pos.y.abs() <= f.defence_width_mm / 2.0 + reach
-                };
+                let partly_inside =
+                    |side: pipeline::Side| f.near_defence_area(side, r.pos.point(), physics.robot_spec.radius_mm);
                 if partly_inside(own) || partly_inside(own.opposite()) {
                     now_violating.insert(("defence_area_touch", r.robot_id));
                 }

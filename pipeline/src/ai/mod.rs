@@ -262,15 +262,6 @@ impl Ctx<'_> {
     }
 }
 
-/// Whether `p` lies within the defence area on `side` grown by `margin_mm` (a rectangle, as
-/// the referee judges a robot partly inside).
-pub(crate) fn near_defence_area(f: &FieldGeometry, side: Side, p: Vec2, margin_mm: f64) -> bool {
-    let depth = f.half_length_mm() - p.x * side.sign();
-    depth <= f.defence_depth_mm + margin_mm
-        && depth >= -f.boundary_mm
-        && p.y.abs() <= f.defence_width_mm / 2.0 + margin_mm
-}
-
 /// `p` moved out of both defence areas, grown by `margin_mm`.
 fn keep_out_of_defence_areas(f: &FieldGeometry, p: Vec2, margin_mm: f64) -> Vec2 {
     let p = push_out_of_defence_area(f, Side::Negative, p, margin_mm);

@@ -120,7 +120,7 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     let contact = if me.pos.dist(ball) < 400.0 { ball - (ball - me.pos).unit() * reach } else { intent.target };
     let foul = [Side::Negative, Side::Positive]
         .into_iter()
-        .any(|side| super::near_defence_area(&ctx.cfg.field, side, contact, g.radius_mm + FOUL_MARGIN_MM));
+        .any(|side| ctx.cfg.field.near_defence_area(side, contact.point(), g.radius_mm + FOUL_MARGIN_MM));
     if !foul {
         return intent;
     }

@@ -296,11 +296,11 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
     let ball = ctx.ball.unwrap_or(Vec2::ZERO);
     let v = ctx.ball_vel;
     let out = -ctx.own_goal.unit();
+    let holder = opponent_holding(ctx);
     // A ball on the area's edge too: no field player may touch it there.
     let slow_in_area = v.norm() < 400.0
         && (f.in_defence_area(ctx.own_side, ball.point())
-            || (opponent_on_ball(ctx).is_none()
-                && super::near_defence_area(f, ctx.own_side, ball, GOALIE_CLEARS_BEYOND_AREA_MM)));
+            || (holder.is_none() && f.near_defence_area(ctx.own_side, ball.point(), GOALIE_CLEARS_BEYOND_AREA_MM)));
     let mut intent = if slow_in_area && ctx.ball.is_some() {
         let to = Vec2::new(0.0, if ball.y >= 0.0 { f.half_width_mm() * 0.8 } else { -f.half_width_mm() * 0.8 });
         let mut intent = handle_ball(ctx, id, Aim::Clear { to });
@@ -313,10 +313,10 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
     } else {
         let reach = f.goal_width_mm / 2.0 - g.radius_mm * 0.5;
         let line_x = ctx.own_goal.x + out.x * (g.radius_mm + 40.0);
-        let free_rolling = opponent_on_ball(ctx).is_none() && v.norm() > 1000.0;
+        let free_rolling = holder.is_none() && v.norm() > 1000.0;
         let crossing = (v.x.abs() > 1e-6).then(|| (line_x - ball.x) / v.x).filter(|t| *t > 0.0 && *t < 1.5);
         // A robot can only kick the way it faces: where its heading crosses our line.
-        let faced = opponent_holding(ctx).and_then(|h| {
+        let faced = holder.and_then(|h| {
             let dir = Vec2::from_angle(h.heading_rad);
             (dir.x * out.x < -0.2).then(|| ball.y + dir.y * (line_x - ball.x) / dir.x)
         });
@@ -325,7 +325,7 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
             (Some(t), _) if free_rolling && v.dot(-out) > 300.0 => ball.y + v.y * t,
             (_, Some(y)) if y.abs() < f.goal_width_mm / 2.0 + g.radius_mm => y,
             // Otherwise on the bisector of the angle the posts make from the ball.
-            (_, _) => {
+            _ => {
                 let half = f.goal_width_mm / 2.0;
                 let u1 = (ctx.own_goal + Vec2::new(0.0, -half) - ball).unit();
                 let u2 = (ctx.own_goal + Vec2::new(0.0, half) - ball).unit();

@@ -75,6 +75,13 @@ pub struct BallBody {
     pub knocked_off: Option<((Team, u8), f64)>,
 }
 
+impl BallBody {
+    /// A ball lying still at `pos`, on nobody's dribbler.
+    fn at_rest(pos: V2) -> BallBody {
+        BallBody { pos, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None, knocked_off: None }
+    }
+}
+
 /// How long a dribbler that had the ball knocked off cannot grip it again, seconds. Without
 /// it the holder takes the ball back in the same step and a dribbled ball cannot be tackled.
 const REGRIP_AFTER_KNOCK_S: f64 = 0.3;
@@ -161,14 +168,7 @@ impl Physics {
             robot_spec,
             ball_spec,
             robots,
-            ball: BallBody {
-                pos: V2::ZERO,
-                vel: V2::ZERO,
-                sliding: false,
-                roll_below_mm_per_s: 0.0,
-                held_by: None,
-                knocked_off: None,
-            },
+            ball: BallBody::at_rest(V2::ZERO),
             last_touch: None,
             slip: true,
             rng,
@@ -184,8 +184,7 @@ impl Physics {
 
     /// Puts the ball at rest at `pos` (referee placement).
     pub fn place_ball(&mut self, pos: V2) {
-        self.ball =
-            BallBody { pos, vel: V2::ZERO, sliding: false, roll_below_mm_per_s: 0.0, held_by: None, knocked_off: None };
+        self.ball = BallBody::at_rest(pos);
         self.ball_in_goal = false;
         self.goal_reported = false;
     }
