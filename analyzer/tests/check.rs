@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 /// The detection-level Small Size 2005 match (our team yellow).
 const SMALL: &str = "small-2005-yellow-12s.mcap";
 /// The rendered match.
-const RENDERED: &str = "rendered-small-centre-1.5s.mcap";
+const RENDERED: &str = "rendered-small-centre-1s.mcap";
 
 fn golden(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../logs").join(name)

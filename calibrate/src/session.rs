@@ -857,7 +857,7 @@ mod tests {
             width_px: 2,
             height_px: 2,
             pixel_format: PixelFormat::Rgb8,
-            data: [250u8, 70, 170].repeat(4),
+            data: [250u8, 70, 170].repeat(4).into(),
         };
         let source = FrameSource { description: "pink".into(), preset: Preset::load("small-2005").unwrap() };
         Session::new(frame, source, Session::empty_calibration(), None).unwrap()

@@ -42,7 +42,7 @@ pub fn load_png(path: &Path, camera_id: u8) -> Result<CameraFrame, CalibrateErro
         width_px: info.width,
         height_px: info.height,
         pixel_format: PixelFormat::Rgb8,
-        data,
+        data: data.into(),
     })
 }
 

@@ -39,12 +39,12 @@ fn a_rendered_png_reads_back_as_the_frame_that_was_written() {
 
 #[test]
 fn a_logged_frame_comes_with_its_preset_and_calibration() {
-    let log = repo("logs/rendered-small-centre-1.5s.mcap");
+    let log = repo("logs/rendered-small-centre-1s.mcap");
     let mut session =
-        open(&Options { log: Some(log), camera_id: 1, time: TimeNs::from_millis(1000), ..options() }).unwrap();
+        open(&Options { log: Some(log), camera_id: 1, time: TimeNs::from_millis(500), ..options() }).unwrap();
     let f = session.frame();
     assert_eq!((f.camera_id, f.width_px, f.height_px), (1, 160, 120));
-    assert!(f.capture_ns >= TimeNs::from_millis(1000));
+    assert!(f.capture_ns >= TimeNs::from_millis(500));
     assert!(!session.calibration().cells.is_empty() || !session.calibration().regions.is_empty());
     let preview = session.preview();
     assert!(preview.vision_error.is_none(), "{:?}", preview.vision_error);
@@ -66,7 +66,7 @@ fn bad_sources_are_errors_that_say_what_to_do() {
     let detections_only = repo("logs/small-2005-yellow-12s.mcap");
     let err = open(&Options { log: Some(detections_only), ..options() }).unwrap_err().to_string();
     assert!(err.contains("/camera/0/image") && err.contains("detection-level"), "{err}");
-    let log = repo("logs/rendered-small-centre-1.5s.mcap");
+    let log = repo("logs/rendered-small-centre-1s.mcap");
     let err =
         open(&Options { log: Some(log), time: TimeNs::from_millis(60_000), ..options() }).unwrap_err().to_string();
     assert!(err.contains("at or after 60.000 s") && err.contains("/camera/1/image"), "{err}");

@@ -76,6 +76,8 @@ pub struct RecorderBenchReport {
     pub repetitions: u32,
     /// zstd level used.
     pub zstd_level: i32,
+    /// Our writer's zstd level for chunks mostly of frames (stored raw where zstd saves under 3 %).
+    pub frame_zstd_level: i32,
     /// Compression workers (zstd threads for the bare writer).
     pub compression_workers: usize,
     /// The wingers writer.
@@ -262,6 +264,7 @@ pub fn bench_recorder(
         payload_bytes,
         repetitions: spec.repetitions,
         zstd_level: options.zstd_level,
+        frame_zstd_level: options.frame_zstd_level,
         compression_workers: options.compression_workers,
         ratio_vs_bare_mcap: bare_mcap.median_s / wingers.median_s,
         ratio_vs_plain_file: plain_file.median_s / wingers.median_s,
@@ -277,13 +280,14 @@ impl std::fmt::Display for RecorderBenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "recorder bench: {} messages per run ({} frames, {:.1} MB of pixels, {:.1} MB payload), {} runs each, zstd level {}, {} compression threads",
+            "recorder bench: {} messages per run ({} frames, {:.1} MB of pixels, {:.1} MB payload), {} runs each, zstd level {} (ours: {} for frame chunks), {} compression threads",
             self.messages,
             self.frames,
             self.frame_bytes as f64 / 1e6,
             self.payload_bytes as f64 / 1e6,
             self.repetitions,
             self.zstd_level,
+            self.frame_zstd_level,
             self.compression_workers
         )?;
         writeln!(

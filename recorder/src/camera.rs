@@ -197,7 +197,7 @@ mod v4l_camera {
                 width_px,
                 height_px,
                 pixel_format,
-                data: data[..used].to_vec(),
+                data: foxglove::bytes::Bytes::copy_from_slice(&data[..used]),
             };
             Ok(Some(Captured { frame, age: Duration::from_nanos(age_ns as u64) }))
         }

@@ -228,7 +228,7 @@ impl SampleStream {
                 width_px: spec.width_px,
                 height_px: spec.height_px,
                 pixel_format: PixelFormat::Rgb8,
-                data,
+                data: data.into(),
             }),
         });
         self.queue.push_back(LogEntry {

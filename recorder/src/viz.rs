@@ -419,7 +419,7 @@ impl Viz {
 
     fn log_frame(&mut self, f: &CameraFrame) -> Result<(), RecorderError> {
         let size = [f.width_px, f.height_px];
-        let data = f.data.clone();
+        let data = f.data.to_vec();
         let image = match f.pixel_format {
             PixelFormat::Rgb8 => rerun::Image::from_rgb24(data, size),
             PixelFormat::Mono8 => rerun::Image::from_l8(data, size),

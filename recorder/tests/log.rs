@@ -384,6 +384,49 @@ fn the_mcap_crate_reads_our_files_with_their_index() {
     assert_eq!(record.metadata["seed"], "5");
 }
 
+/// Frames with sensor noise go into chunks stored uncompressed, which a reader takes in place; a chunk
+/// of ticks is still zstd. Both come back exactly, through our reader and through the mcap crate's.
+#[test]
+fn noisy_frames_are_stored_uncompressed_and_read_back_exactly() {
+    let (_dir, path) = tmp();
+    let mut state = 12_345u32;
+    let mut noise = |n: usize| -> Vec<u8> {
+        (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 24) as u8
+            })
+            .collect()
+    };
+    let mut written = Vec::new();
+    for i in 0..40u32 {
+        let at = TimeNs::from_millis(i64::from(i) * 16);
+        let frame = pipeline::CameraFrame {
+            camera_id: 0,
+            frame_seq: i,
+            capture_ns: at,
+            width_px: 160,
+            height_px: 120,
+            pixel_format: pipeline::PixelFormat::Rgb8,
+            data: noise(160 * 120 * 3).into(),
+        };
+        written.push(LogEntry { receive_ns: at, capture_ns: at, message: Message::CameraFrame(frame) });
+    }
+    for i in 0..2000u64 {
+        let now_ns = TimeNs::from_millis(1000 + i as i64);
+        written.push(LogEntry::at(now_ns, Message::Tick(Tick { tick_seq: i, now_ns })));
+    }
+    write_log(&path, written.clone(), WriterOptions { chunk_bytes: 256 << 10, ..Default::default() });
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let kinds: BTreeSet<&str> = summary.chunk_indexes.iter().map(|c| c.compression.as_str()).collect();
+    assert_eq!(kinds, BTreeSet::from(["", "zstd"]), "frame chunks raw, tick chunks zstd");
+    assert_eq!(mcap::MessageStream::new(&bytes).unwrap().filter(|m| m.is_ok()).count(), written.len());
+    let (read, warnings) = read_all(&path, ReadOptions::default());
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_same(&read, &written);
+}
+
 #[test]
 fn same_input_gives_the_same_file_bytes() {
     let (dir, path) = tmp();

@@ -64,8 +64,9 @@ pub struct CameraFrame {
     pub height_px: u32,
     /// Pixel layout of `data`.
     pub pixel_format: PixelFormat,
-    /// Row-major pixel bytes, rows packed without padding.
-    pub data: Vec<u8>,
+    /// Row-major pixel bytes, rows packed without padding. Shared, so a frame read from a log is a view
+    /// into its chunk and a copy of the message does not copy the pixels.
+    pub data: bytes::Bytes,
 }
 
 impl CameraFrame {
@@ -78,7 +79,7 @@ impl CameraFrame {
             width_px,
             height_px,
             pixel_format: PixelFormat::Rgb8,
-            data: vec![0; width_px as usize * height_px as usize * 3],
+            data: vec![0; width_px as usize * height_px as usize * 3].into(),
         }
     }
 
@@ -121,7 +122,7 @@ mod tests {
     fn validate_catches_short_frames() {
         let mut frame = CameraFrame::black(1, 9, TimeNs::ZERO, 4, 3);
         assert!(frame.validate().is_ok());
-        frame.data.pop();
+        frame.data.truncate(frame.data.len() - 1);
         let text = frame.validate().unwrap_err().to_string();
         assert!(text.contains("needs 36 bytes, got 35"), "{text}");
     }

@@ -28,7 +28,7 @@ fn encode_frame(frame: CameraFrame, out: &mut Vec<u8>) -> Result<(), String> {
         height: frame.height_px,
         encoding: frame.pixel_format.name().to_owned(),
         step: frame.row_bytes(),
-        data: frame.data.into(),
+        data: frame.data,
     };
     out.reserve(image.encoded_len().unwrap_or(0));
     image.encode(out).map_err(|e| e.to_string())
@@ -62,7 +62,7 @@ pub(crate) fn decode(
         width_px: image.width,
         height_px: image.height,
         pixel_format,
-        data: image.data.into(),
+        data: image.data,
     };
     frame.validate().map_err(|e: PipelineError| e.to_string())?;
     Ok(Message::CameraFrame(frame))
@@ -75,9 +75,7 @@ mod tests {
     #[test]
     fn frame_round_trip_is_exact() {
         let mut frame = CameraFrame::black(2, 77, TimeNs(5_123_456_789), 4, 2);
-        for (i, b) in frame.data.iter_mut().enumerate() {
-            *b = i as u8;
-        }
+        frame.data = (0..frame.data.len()).map(|i| i as u8).collect::<Vec<u8>>().into();
         let mut buf = Vec::new();
         encode(Message::CameraFrame(frame.clone()), &mut buf).unwrap();
         let back = decode(Family::CameraFrame, "/camera/2/image", 77, 5_123_456_789, buf.into()).unwrap();

@@ -82,6 +82,8 @@ struct OpenChunk {
     start_ns: u64,
     end_ns: u64,
     messages: u64,
+    /// Payload bytes of camera frames among `records`.
+    frame_bytes: u64,
     /// Per channel: (log time, offset of the message record in `records`).
     index: BTreeMap<u16, Vec<(u64, u64)>>,
 }
@@ -98,6 +100,7 @@ struct ChunkIndexEntry {
     length: u64,
     index_offsets: BTreeMap<u16, u64>,
     index_length: u64,
+    compression: &'static str,
     compressed: u64,
     uncompressed: u64,
 }
@@ -137,6 +140,8 @@ type Finished<W> = (W, u64, u64);
 pub(crate) struct ChunkOptions {
     pub chunk_bytes: u64,
     pub zstd_level: i32,
+    /// The level for chunks that are mostly camera frames.
+    pub frame_zstd_level: i32,
     pub workers: usize,
     pub profile: String,
     pub library: String,
@@ -164,6 +169,8 @@ pub(crate) struct ChunkedWriter<W: Write + Send + 'static> {
     next_seq: u64,
     schemas: BTreeMap<u16, Vec<u8>>,
     channels: BTreeMap<u16, Vec<u8>>,
+    /// Channels whose payloads are camera frames.
+    frame_channels: std::collections::BTreeSet<u16>,
     stats: Statistics,
     to_workers: Option<Sender<SealedChunk>>,
     to_sink: Sender<SinkItem>,
@@ -198,14 +205,14 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         for i in 0..workers_n {
             let rx = worker_rx.clone();
             let tx = to_sink.clone();
-            let level = options.zstd_level;
+            let levels = Levels { other: options.zstd_level, frames: options.frame_zstd_level };
             let failure = Arc::clone(&failure);
             let worker = std::thread::Builder::new()
                 .name(format!("log-zstd-{i}"))
                 .spawn(move || {
                     let cpu = super::writer::thread_cpu_ns();
                     let _guard = PanicGuard(&failure, "a compression thread");
-                    compress_worker(rx, tx, level, &failure);
+                    compress_worker(rx, tx, levels, &failure);
                     super::writer::thread_cpu_ns().saturating_sub(cpu)
                 })
                 .map_err(|e| RecorderError::io(path, "start a compression thread for", e))?;
@@ -229,6 +236,7 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
             next_seq: 0,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
+            frame_channels: Default::default(),
             stats: Statistics::default(),
             to_workers: Some(to_workers),
             to_sink,
@@ -255,7 +263,7 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
             let mut records = recycle.try_recv().unwrap_or_default();
             records.clear();
             records.reserve(bytes + bytes / 2);
-            OpenChunk { records, start_ns: 0, end_ns: 0, messages: 0, index: BTreeMap::new() }
+            OpenChunk { records, start_ns: 0, end_ns: 0, messages: 0, frame_bytes: 0, index: BTreeMap::new() }
         })
     }
 
@@ -317,6 +325,11 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         }
     }
 
+    /// Marks a channel as one of camera frames, which the chunks mostly of them are compressed for.
+    pub(crate) fn carries_frames(&mut self, channel_id: u16) {
+        self.frame_channels.insert(channel_id);
+    }
+
     /// Whether a chunk is open (has records not yet sealed).
     pub(crate) fn has_open_chunk(&self) -> bool {
         self.open.is_some()
@@ -334,6 +347,7 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         if let Some(e) = self.failed() {
             return Err(e);
         }
+        let is_frame = self.frame_channels.contains(&channel_id);
         let chunk = self.chunk();
         let offset = chunk.records.len();
         let mut r = Rec(&mut chunk.records);
@@ -353,6 +367,9 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         chunk.start_ns = chunk.start_ns.min(log_time_ns);
         chunk.end_ns = chunk.end_ns.max(log_time_ns);
         chunk.messages += 1;
+        if is_frame {
+            chunk.frame_bytes += payload_len;
+        }
         chunk.index.entry(channel_id).or_default().push((log_time_ns, offset as u64));
         let full = chunk.records.len() as u64 >= self.options.chunk_bytes;
         let s = &mut self.stats;
@@ -466,8 +483,22 @@ impl Drop for PanicGuard<'_> {
     }
 }
 
-fn compress_worker(rx: Receiver<SealedChunk>, tx: Sender<SinkItem>, level: i32, failure: &Failure) {
-    let mut compressor = match zstd::bulk::Compressor::new(level) {
+/// A chunk mostly of frames that zstd leaves at this share of its size or more is stored uncompressed.
+const RAW_ABOVE_PERCENT: u64 = 97;
+
+/// The zstd levels of the two kinds of chunk.
+#[derive(Clone, Copy)]
+struct Levels {
+    other: i32,
+    frames: i32,
+}
+
+fn compress_worker(rx: Receiver<SealedChunk>, tx: Sender<SinkItem>, levels: Levels, failure: &Failure) {
+    let compressors = zstd::bulk::Compressor::new(levels.other).and_then(|other| {
+        let frames = zstd::bulk::Compressor::new(levels.frames)?;
+        Ok([other, frames])
+    });
+    let mut compressors = match compressors {
         Ok(c) => c,
         Err(e) => {
             failure.set(format!("zstd: {e}"));
@@ -476,22 +507,30 @@ fn compress_worker(rx: Receiver<SealedChunk>, tx: Sender<SinkItem>, level: i32, 
     };
     for SealedChunk { seq, chunk } in rx {
         let crc = crc32fast::hash(&chunk.records);
-        let compressed = match compressor.compress(&chunk.records) {
+        // Pixels with sensor noise gain little from zstd's entropy stage, and decoding it is most of
+        // what reading them back costs; a chunk mostly of frames gets the level made for them.
+        let mostly_frames = chunk.frame_bytes * 2 >= chunk.records.len() as u64;
+        let compressed = match compressors[usize::from(mostly_frames)].compress(&chunk.records) {
             Ok(c) => c,
             Err(e) => {
                 failure.set(format!("zstd: {e}"));
                 return;
             }
         };
-        let mut bytes = Vec::with_capacity(compressed.len() + 128);
+        // Where zstd saves next to nothing (noisy pixels), the records are stored as they are, which a
+        // reader takes in place instead of copying them out of zstd's raw blocks.
+        let stored_raw =
+            mostly_frames && compressed.len() as u64 * 100 >= chunk.records.len() as u64 * RAW_ABOVE_PERCENT;
+        let (compression, data) = if stored_raw { ("", &chunk.records[..]) } else { ("zstd", &compressed[..]) };
+        let mut bytes = Vec::with_capacity(data.len() + 128);
         record(&mut bytes, op::CHUNK, |r| {
             r.u64(chunk.start_ns)
                 .u64(chunk.end_ns)
                 .u64(chunk.records.len() as u64)
                 .u32(crc)
-                .str("zstd")
-                .u64(compressed.len() as u64);
-            r.0.extend_from_slice(&compressed);
+                .str(compression)
+                .u64(data.len() as u64);
+            r.0.extend_from_slice(data);
         });
         let chunk_length = bytes.len() as u64;
         // Message index records follow the chunk; offsets are fixed up by the sink.
@@ -512,7 +551,8 @@ fn compress_worker(rx: Receiver<SealedChunk>, tx: Sender<SinkItem>, level: i32, 
             length: chunk_length,
             index_length: bytes.len() as u64 - chunk_length,
             index_offsets,
-            compressed: compressed.len() as u64,
+            compression,
+            compressed: data.len() as u64,
             uncompressed: chunk.records.len() as u64,
         };
         if tx.send(SinkItem::Chunk { seq, bytes, entry, recycled: chunk.records }).is_err() {
@@ -624,7 +664,7 @@ fn summary_and_footer(
                 for (ch, off) in &c.index_offsets {
                     r.u16(*ch).u64(*off);
                 }
-                r.u64(c.index_length).str("zstd").u64(c.compressed).u64(c.uncompressed);
+                r.u64(c.index_length).str(c.compression).u64(c.compressed).u64(c.uncompressed);
             });
         }
     });
@@ -672,7 +712,14 @@ mod tests {
     }
 
     fn options() -> ChunkOptions {
-        ChunkOptions { chunk_bytes: 4096, zstd_level: 1, workers: 2, profile: "t".into(), library: "t".into() }
+        ChunkOptions {
+            chunk_bytes: 4096,
+            zstd_level: 1,
+            frame_zstd_level: -1,
+            workers: 2,
+            profile: "t".into(),
+            library: "t".into(),
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! truncated tail or a message that does not decode becomes a warning, and
 //! reading goes on with the rest.
 
-use super::block::{Item, load_block, parse_block, read_block};
+use super::block::{BufferPool, Item, load_block, parse_block, read_block};
 use super::codec;
 use super::meta::{LogMeta, METADATA_NAME};
 use super::scan::{BlockKind, ChannelInfo, LogIndex, ScanEnd, SchemaInfo, scan};
@@ -151,6 +151,8 @@ pub struct LogReader<R> {
     failed: bool,
     /// Blocks loaded ahead, by rank, in rank order (see [`LogReader::load_ahead`]).
     ahead: std::collections::VecDeque<(usize, Ahead)>,
+    /// Buffers of the chunks read, back when their messages are dropped.
+    pool: BufferPool,
 }
 
 impl LogReader<BufReader<File>> {
@@ -202,6 +204,7 @@ impl<R: Read + Seek> LogReader<R> {
             stats: ReadStats::default(),
             failed: false,
             ahead: std::collections::VecDeque::new(),
+            pool: BufferPool::default(),
         })
     }
 
@@ -246,7 +249,7 @@ impl<R: Read + Seek> LogReader<R> {
                 Some(Ahead::Ready(loaded)) => loaded,
                 None => unreachable!("the front was just seen"),
             },
-            _ => load_block(&mut self.src, &self.path, block),
+            _ => load_block(&mut self.src, &self.path, block, &self.pool),
         };
         // Keep the next AHEAD_CHUNKS chunks decompressing (or stop at the first that is not worth it).
         let mut next = self.ahead.back().map_or(rank + 1, |(r, _)| r + 1);
@@ -310,12 +313,12 @@ impl<R: Read + Seek> LogReader<R> {
         if !matches!(block.kind, BlockKind::Chunk { compressed_bytes, .. } if compressed_bytes >= AHEAD_MIN_BYTES) {
             return false;
         }
-        let ahead = match read_block(&mut self.src, &self.path, block) {
+        let ahead = match read_block(&mut self.src, &self.path, block, &self.pool) {
             Ok(record) => {
-                let (path, block) = (self.path.clone(), block.clone());
+                let (path, block, pool) = (self.path.clone(), block.clone(), self.pool.clone());
                 let job = std::thread::Builder::new()
                     .name("log-chunk".into())
-                    .spawn(move || parse_block(&record, &path, &block));
+                    .spawn(move || parse_block(record, &path, &block, &pool));
                 match job {
                     Ok(job) => Ahead::Running(job),
                     // No thread to be had: the chunk is loaded when its turn comes, here.

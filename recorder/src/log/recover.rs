@@ -1,6 +1,6 @@
 //! `log recover`: rewrite a truncated or damaged log into a valid, indexed one.
 
-use super::block::{Item, load_block};
+use super::block::{BufferPool, Item, load_block};
 use super::scan::{ChannelInfo, ScanEnd, SchemaInfo, scan};
 use super::writer::WriterOptions;
 use crate::RecorderError;
@@ -86,9 +86,10 @@ pub fn recover(
 
     let total = index.blocks.len() as u64;
     let mut warned = BTreeSet::new();
+    let pool = BufferPool::default();
     for (i, block) in index.blocks.iter().enumerate() {
         progress(i as u64, total);
-        let items = match load_block(&mut src, &in_name, block) {
+        let items = match load_block(&mut src, &in_name, block, &pool) {
             Ok(items) => items,
             Err(e @ (RecorderError::CorruptChunk { .. } | RecorderError::BadRecord { .. })) => {
                 report.blocks_lost += 1;

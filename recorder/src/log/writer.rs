@@ -50,8 +50,12 @@ impl LogEntry {
 pub struct WriterOptions {
     /// Target uncompressed chunk size.
     pub chunk_bytes: u64,
-    /// zstd level (1 is the fastest positive level; frames barely gain from more).
+    /// zstd level (1 is the fastest positive level).
     pub zstd_level: i32,
+    /// zstd level of the chunks that are mostly camera frames. Frames with sensor noise shrink by a
+    /// quarter at level 1, almost all of it from the entropy stage, whose decoding is most of what
+    /// reading a log of frames costs; a negative level leaves that stage out.
+    pub frame_zstd_level: i32,
     /// Threads compressing sealed chunks in parallel.
     pub compression_workers: usize,
     /// Messages the queue holds before `write` blocks and `try_write` drops.
@@ -69,6 +73,7 @@ impl Default for WriterOptions {
         WriterOptions {
             chunk_bytes: 1 << 20,
             zstd_level: 1,
+            frame_zstd_level: -1,
             compression_workers: 2,
             queue_depth: 128,
             flush_interval: TimeNs::from_millis(250),
@@ -91,8 +96,10 @@ impl WriterOptions {
         if self.queue_depth == 0 {
             return bad("a queue depth of 0 would drop every message".into());
         }
-        if !(-7..=22).contains(&self.zstd_level) {
-            return bad(format!("zstd level {}: give -7 to 22", self.zstd_level));
+        for (what, level) in [("zstd level", self.zstd_level), ("zstd level for frames", self.frame_zstd_level)] {
+            if !(-7..=22).contains(&level) {
+                return bad(format!("{what} {level}: give -7 to 22"));
+            }
         }
         Ok(())
     }
@@ -170,6 +177,7 @@ impl LogWriter {
         let chunk_options = ChunkOptions {
             chunk_bytes: options.chunk_bytes,
             zstd_level: options.zstd_level,
+            frame_zstd_level: options.frame_zstd_level,
             workers: options.compression_workers,
             profile: PROFILE.into(),
             library: LIBRARY.into(),
@@ -307,6 +315,9 @@ impl WriterState {
         };
         let channel_id =
             self.mcap.add_channel(schema_id, &topic, def.message_encoding, &channel_metadata(family, camera_id))?;
+        if family == Family::CameraFrame {
+            self.mcap.carries_frames(channel_id);
+        }
         self.channels.insert((family, camera_id), (channel_id, topic.clone()));
         Ok((channel_id, topic))
     }

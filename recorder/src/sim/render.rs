@@ -338,7 +338,7 @@ impl Renderer {
             width_px: cam.model.width_px,
             height_px: cam.model.height_px,
             pixel_format: PixelFormat::Rgb8,
-            data,
+            data: data.into(),
         }
     }
 
@@ -530,6 +530,6 @@ pub fn render_calibration(preset: &Preset, model: &CameraModel, dots_mm: &[[f64;
         width_px: model.width_px,
         height_px: model.height_px,
         pixel_format: PixelFormat::Rgb8,
-        data,
+        data: data.into(),
     }
 }
