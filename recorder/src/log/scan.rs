@@ -124,17 +124,38 @@ impl LogIndex {
     }
 }
 
+/// Bytes the scan reads at once: a chunk's header, and the message indexes after it, in one read.
+const SCAN_WINDOW_BYTES: u64 = 16 << 10;
+
+/// The file as the scan reads it: small reads at offsets, served from a window of the file read
+/// once. A seek empties a `BufReader`, so without the window every record header (a chunk's three
+/// header reads and each of its message indexes) cost a seek and a fresh read of its buffer.
 struct Source<'a, R> {
     src: &'a mut R,
     path: &'a str,
+    file_len: u64,
+    window: Vec<u8>,
+    window_at: u64,
 }
 
 impl<R: Read + Seek> Source<'_, R> {
     fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), RecorderError> {
-        self.src
-            .seek(SeekFrom::Start(offset))
-            .and_then(|_| self.src.read_exact(buf))
-            .map_err(|e| RecorderError::io(self.path, format!("read byte {offset} of"), e))
+        let err = |e| RecorderError::io(self.path, format!("read byte {offset} of"), e);
+        let len = buf.len() as u64;
+        let in_window = |s: &Self| offset >= s.window_at && offset + len <= s.window_at + s.window.len() as u64;
+        if !in_window(self) && len < SCAN_WINDOW_BYTES && offset < self.file_len {
+            let fill = SCAN_WINDOW_BYTES.min(self.file_len - offset);
+            self.window.clear();
+            self.window_at = offset;
+            self.src.seek(SeekFrom::Start(offset)).map_err(err)?;
+            self.src.by_ref().take(fill).read_to_end(&mut self.window).map_err(err)?;
+        }
+        if in_window(self) {
+            let from = (offset - self.window_at) as usize;
+            buf.copy_from_slice(&self.window[from..from + buf.len()]);
+            return Ok(());
+        }
+        self.src.seek(SeekFrom::Start(offset)).and_then(|_| self.src.read_exact(buf)).map_err(err)
     }
 
     fn read_vec_at(&mut self, offset: u64, len: u64) -> Result<Vec<u8>, RecorderError> {
@@ -147,7 +168,7 @@ impl<R: Read + Seek> Source<'_, R> {
 /// Reads the top-level structure of a log.
 pub fn scan<R: Read + Seek>(src: &mut R, path: &str) -> Result<LogIndex, RecorderError> {
     let file_len = src.seek(SeekFrom::End(0)).map_err(|e| RecorderError::io(path, "find the length of", e))?;
-    let mut s = Source { src, path };
+    let mut s = Source { src, path, file_len, window: Vec::new(), window_at: 0 };
     if file_len == 0 {
         return Err(RecorderError::Empty { path: path.to_owned() });
     }
