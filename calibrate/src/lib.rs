@@ -17,7 +17,7 @@
 //! // A 4×4 frame of pure orange pixels, as camera 0 of the small field sees it.
 //! let frame = CameraFrame {
 //!     camera_id: 0, frame_seq: 0, capture_ns: TimeNs(0), width_px: 4, height_px: 4,
-//!     pixel_format: PixelFormat::Rgb8, data: [255u8, 120, 10].repeat(16),
+//!     pixel_format: PixelFormat::Rgb8, data: [255u8, 120, 10].repeat(16).into(),
 //! };
 //! let preset = recorder::sim::Preset::load("small-2005").unwrap();
 //! let source = FrameSource { description: "orange".into(), preset };
