@@ -63,7 +63,7 @@ fn a_match_has_two_halves_and_ends() {
     for stage in [GameState::FirstHalf, GameState::HalfTime, GameState::SecondHalf, GameState::PostGame] {
         assert!(stages.contains(&stage), "{stage:?} missing");
     }
-    assert!(s.now() < TimeNs::from_secs(50), "ends after two halves and half time");
+    assert!(s.now() < TimeNs::from_secs(60), "ends after two halves and half time");
 }
 
 fn physics() -> Physics {

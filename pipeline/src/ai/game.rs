@@ -6,6 +6,11 @@ use crate::{GameState, RefereeCommand, RefereeUpdate, Side, Team};
 
 /// Ball travel after a restart that puts the ball in play (rules: 50 mm).
 const IN_PLAY_AFTER_MM: f64 = 50.0;
+/// Below this speed a ball away from its restart spot lies there (put down or nudged before the
+/// restart) rather than having been played, millimetres per second.
+const PLAYED_BALL_MM_PER_S: f64 = 150.0;
+/// A placement this close to the centre spot is for a kick-off, millimetres.
+const CENTRE_SPOT_MM: f64 = 50.0;
 
 /// The phase of play, from our team's point of view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,6 +78,10 @@ pub struct GameTracker {
     stage: GameState,
     /// Where the ball was when a restart was allowed; play runs once it leaves.
     restart_ball: Option<Vec2>,
+    /// Where the referee put the ball for that restart: play runs once the ball has left both.
+    restart_spot: Option<Vec2>,
+    /// The stop is before a kick-off (after a goal, at half time): robots go home during it.
+    kickoff_next: bool,
     /// Where the referee last placed the ball, until a restart uses it.
     placed_ball: Option<Vec2>,
     /// The last command's sequence number: a referee repeats its command in every packet.
@@ -92,6 +101,8 @@ impl GameTracker {
             phase: Phase::Halt,
             stage: GameState::PreGame,
             restart_ball: None,
+            restart_spot: None,
+            kickoff_next: false,
             placed_ball: None,
             last_command_seq: None,
             score_ours: 0,
@@ -102,6 +113,12 @@ impl GameTracker {
     /// The phase now.
     pub fn phase(&self) -> Phase {
         self.phase
+    }
+
+    /// Whether the present stop ends in a kick-off: after a goal, at half time, or with the
+    /// ball put on the centre spot.
+    pub fn kickoff_next(&self) -> bool {
+        self.kickoff_next && self.phase == Phase::Stop
     }
 
     /// The stage of the match.
@@ -148,24 +165,43 @@ impl GameTracker {
         if let Some(p) = update.designated_position {
             self.placed_ball = Some(Vec2::from(p));
         }
+        let centre_placed = update.designated_position.is_some_and(|p| Vec2::from(p).norm() <= CENTRE_SPOT_MM);
+        self.kickoff_next = match update.command {
+            RefereeCommand::Goal(_) => true,
+            // The stop that follows a goal keeps what the goal said.
+            RefereeCommand::Stop => self.kickoff_next || update.stage == GameState::HalfTime || centre_placed,
+            _ => false,
+        };
         // The restart is measured from where the referee put the ball: the tracked ball may
         // still be catching up with a placement. Without a placement, from the next tick's ball.
-        self.restart_ball = match update.command {
+        self.restart_spot = match update.command {
             RefereeCommand::NormalStart | RefereeCommand::FreeKick(_) => self.placed_ball.take(),
             _ => None,
         };
+        self.restart_ball = self.restart_spot;
     }
 
-    /// Takes the ball's position at a tick: a taken restart turns into play.
-    pub fn on_ball(&mut self, ball: Option<Vec2>) {
+    /// Takes the ball's position and speed at a tick: a taken restart turns into play.
+    ///
+    /// A ball that lies still away from the restart spot was moved before the restart (a robot
+    /// nudged it during the stop), and the referee restarts from where it lies: it becomes the
+    /// spot to leave, so play is not taken to run before the restart is taken.
+    pub fn on_ball(&mut self, ball: Option<Vec2>, speed_mm_per_s: f64) {
         if !matches!(self.phase, Phase::Kickoff { .. } | Phase::FreeKick { .. } | Phase::Penalty { .. }) {
             return;
         }
         let Some(ball) = ball else { return };
-        match self.restart_ball {
-            None => self.restart_ball = Some(ball),
-            Some(at) if at.dist(ball) > IN_PLAY_AFTER_MM => self.phase = Phase::Running,
-            Some(_) => {}
+        let Some(at) = self.restart_ball else {
+            self.restart_ball = Some(ball);
+            return;
+        };
+        let left = |spot: Option<Vec2>| spot.is_none_or(|s| s.dist(ball) > IN_PLAY_AFTER_MM);
+        if at.dist(ball) > IN_PLAY_AFTER_MM {
+            if speed_mm_per_s < PLAYED_BALL_MM_PER_S {
+                self.restart_ball = Some(ball);
+            } else if left(self.restart_spot) {
+                self.phase = Phase::Running;
+            }
         }
     }
 }
@@ -196,10 +232,10 @@ mod tests {
         assert_eq!(g.phase(), Phase::PrepareKickoff { ours: false });
         g.on_referee(&update(RefereeCommand::NormalStart, GameState::FirstHalf));
         assert_eq!(g.phase(), Phase::Kickoff { ours: false });
-        g.on_ball(Some(Vec2::ZERO));
-        g.on_ball(Some(Vec2::new(30.0, 0.0)));
+        g.on_ball(Some(Vec2::ZERO), 0.0);
+        g.on_ball(Some(Vec2::new(30.0, 0.0)), 900.0);
         assert_eq!(g.phase(), Phase::Kickoff { ours: false }, "30 mm is not yet in play");
-        g.on_ball(Some(Vec2::new(80.0, 0.0)));
+        g.on_ball(Some(Vec2::new(80.0, 0.0)), 900.0);
         assert_eq!(g.phase(), Phase::Running);
         assert_eq!((g.score_ours, g.score_theirs), (1, 2));
         assert_eq!(g.our_side(), Side::Positive);
@@ -216,5 +252,41 @@ mod tests {
         g.on_referee(&start);
         g.on_referee(&start);
         assert_eq!(g.phase(), Phase::Kickoff { ours: true });
+    }
+
+    /// A ball nudged during the stop lies away from where the referee put it: play runs only once
+    /// it is played from where it lies, not at once.
+    #[test]
+    fn a_ball_lying_off_its_spot_is_not_in_play() {
+        let mut g = GameTracker::new(Team::Blue, Side::Negative);
+        let mut stop = update(RefereeCommand::Stop, GameState::FirstHalf);
+        stop.designated_position = Some(crate::Point2Mm { x_mm: 3300.0, y_mm: -600.0 });
+        g.on_referee(&stop);
+        g.on_referee(&update(RefereeCommand::FreeKick(Team::Yellow), GameState::FirstHalf));
+        let lying = Vec2::new(3560.0, -290.0);
+        for _ in 0..5 {
+            g.on_ball(Some(lying), 10.0);
+        }
+        assert_eq!(g.phase(), Phase::FreeKick { ours: false });
+        g.on_ball(Some(lying + Vec2::new(-80.0, 0.0)), 2000.0);
+        assert_eq!(g.phase(), Phase::Running);
+    }
+
+    /// The stop after a goal and the one at half time end in a kick-off; a stop for a free kick does not.
+    #[test]
+    fn the_stop_knows_a_kickoff_follows() {
+        let mut g = GameTracker::new(Team::Blue, Side::Negative);
+        g.on_referee(&update(RefereeCommand::Goal(Team::Blue), GameState::FirstHalf));
+        g.on_referee(&update(RefereeCommand::Stop, GameState::FirstHalf));
+        assert!(g.kickoff_next());
+        g.on_referee(&update(RefereeCommand::PrepareKickoff(Team::Yellow), GameState::FirstHalf));
+        assert!(!g.kickoff_next(), "the kick-off itself is no longer a stop");
+        g.on_referee(&update(RefereeCommand::ForceStart, GameState::FirstHalf));
+        let mut free_kick_stop = update(RefereeCommand::Stop, GameState::FirstHalf);
+        free_kick_stop.designated_position = Some(crate::Point2Mm { x_mm: 2000.0, y_mm: 2800.0 });
+        g.on_referee(&free_kick_stop);
+        assert!(!g.kickoff_next());
+        g.on_referee(&update(RefereeCommand::Stop, GameState::HalfTime));
+        assert!(g.kickoff_next());
     }
 }

@@ -149,6 +149,8 @@ pub struct Ctx<'a> {
     pub now_ns: TimeNs,
     /// The phase of play.
     pub phase: Phase,
+    /// The stop ends in a kick-off, so robots go home already.
+    pub kickoff_next: bool,
     /// The side we defend.
     pub own_side: Side,
     /// Our goal's centre.
@@ -196,6 +198,13 @@ impl Ctx<'_> {
         }
     }
 
+    /// Whether field robots keep to our half, outside the centre circle: before and at their
+    /// kick-off, and in the stop before any kick-off, which is the time there is to get home.
+    pub fn kickoff_positions(&self) -> bool {
+        matches!(self.phase, Phase::PrepareKickoff { .. } | Phase::Kickoff { ours: false })
+            || (self.phase == Phase::Stop && self.kickoff_next)
+    }
+
     /// `target` made legal for a field robot: inside the walls, out of both
     /// defence areas, clear of the ball when the phase says so, and in our
     /// half outside the centre circle before a kick-off.
@@ -204,7 +213,7 @@ impl Ctx<'_> {
         let f = &self.cfg.field;
         let mut p = if target.is_finite() { target } else { Vec2::ZERO };
         p = self.cfg.field_clamp(p, f.boundary_mm);
-        if matches!(self.phase, Phase::PrepareKickoff { .. } | Phase::Kickoff { ours: false }) {
+        if self.kickoff_positions() {
             let s = self.own_side.sign();
             if p.x * s < g.radius_mm + 50.0 {
                 p.x = s * (g.radius_mm + 50.0);
@@ -223,7 +232,7 @@ impl Ctx<'_> {
         if let Some(ball) = self.ball {
             let keep = self.ball_clearance();
             if keep > 0.0 && p.dist(ball) < keep {
-                let kickoff = matches!(self.phase, Phase::PrepareKickoff { .. } | Phase::Kickoff { ours: false });
+                let kickoff = self.kickoff_positions();
                 let legal = |q: Vec2| {
                     q == self.cfg.field_clamp(q, f.boundary_mm)
                         && q == keep_out_of_defence_areas(f, q, g.radius_mm + 70.0)
@@ -362,7 +371,8 @@ impl Ai {
     /// Chooses what every robot of ours does, given the world predicted to now.
     pub fn tick(&mut self, world: &WorldState) -> AiOutput {
         let mut ball = world.ball.as_ref().map(|b| Vec2::new(b.x_mm, b.y_mm));
-        self.game.on_ball(ball);
+        let ball_speed = world.ball.as_ref().map_or(0.0, |b| Vec2::new(b.vx_mm_per_s, b.vy_mm_per_s).norm());
+        self.game.on_ball(ball, ball_speed);
         let holder = match world.possession {
             crate::Possession::Robot { team, robot_id } => Some((team, robot_id)),
             _ => None,
@@ -411,6 +421,7 @@ impl Ai {
             cfg: &self.config,
             now_ns: world.now_ns,
             phase: self.game.phase(),
+            kickoff_next: self.game.kickoff_next(),
             own_side,
             own_goal,
             their_goal: -own_goal,
@@ -538,6 +549,28 @@ mod tests {
                 assert!(i.target.x <= 0.0, "ball at {ball:?}: robot {} sent to {:?}", i.robot_id, i.target);
             }
         }
+    }
+
+    /// In the stop after a goal robots go home already, spread across our half and clear of the
+    /// centre circle: the kick-off's preparation is too short to come back from the far end.
+    #[test]
+    fn the_stop_after_a_goal_sends_everyone_home() {
+        let mut ai = ai();
+        let mut goal = referee(RefereeCommand::Goal(Team::Blue));
+        goal.command_seq = 1;
+        ai.on_referee(&goal);
+        let mut stop = referee(RefereeCommand::Stop);
+        stop.command_seq = 2;
+        stop.designated_position = Some(crate::Point2Mm { x_mm: 0.0, y_mm: 0.0 });
+        ai.on_referee(&stop);
+        let out = ai.tick(&world((0.0, 0.0)));
+        assert_eq!(out.intents.len(), 6);
+        for i in &out.intents {
+            assert!(i.target.x < 0.0, "robot {} sent to {:?}", i.robot_id, i.target);
+            assert!(i.target.norm() >= 650.0, "robot {} sent to {:?}", i.robot_id, i.target);
+        }
+        let on_the_axis = out.intents.iter().filter(|i| i.target.y.abs() < 1.0).count();
+        assert!(on_the_axis <= 2, "{:?}", out.intents.iter().map(|i| i.target).collect::<Vec<_>>());
     }
 
     /// In play: one ball handler, the goalie in goal, every robot in exactly one leaf, field

@@ -5,7 +5,7 @@
 use super::eval::{best_shot, lane_clearance, logistic, travel_time_s};
 use super::skills::{self, Aim, Intent};
 use super::{Ctx, Phase};
-use crate::geom::Vec2;
+use crate::geom::{Vec2, wrap_angle};
 use crate::{Alternative, DecisionNode, Side, TimeNs};
 use std::collections::BTreeMap;
 
@@ -116,12 +116,16 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     }
     let g = &ctx.cfg.robot;
     let reach = g.front_mm + g.ball_radius_mm;
-    // Where the robot stands when it meets the ball: on it when close, else at its target.
+    // Where the robot stands when it meets the ball: on it when close, else at its target; and,
+    // driving straight through the ball, where that drive ends.
     let contact = if me.pos.dist(ball) < 400.0 { ball - (ball - me.pos).unit() * reach } else { intent.target };
-    let foul = [Side::Negative, Side::Positive]
-        .into_iter()
-        .any(|side| ctx.cfg.field.near_defence_area(side, contact.point(), g.radius_mm + FOUL_MARGIN_MM));
-    if !foul {
+    let near_area = |p: Vec2| {
+        [Side::Negative, Side::Positive]
+            .into_iter()
+            .any(|side| ctx.cfg.field.near_defence_area(side, p.point(), g.radius_mm + FOUL_MARGIN_MM))
+    };
+    let fouls = near_area(contact) || (intent.direct && near_area(intent.target));
+    if !fouls {
         return intent;
     }
     let spot = ball + (me.pos - ball).unit() * (reach + 300.0);
@@ -130,7 +134,8 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     held
 }
 
-/// How far beyond the robot's radius a touch is kept from the defence areas, millimetres.
+/// How far beyond the robot's radius a touch is kept from the defence areas, millimetres: what
+/// vision's lag, a ball pushed on and a robot braking late take it further in.
 const FOUL_MARGIN_MM: f64 = 30.0;
 
 /// The estimated chance that we get to the ball first.
@@ -248,14 +253,32 @@ fn defence_spots(ctx: &Ctx, k: usize, threats: &[Vec2]) -> Vec<(Vec2, &'static s
     for t in threats.iter().take(k - blockers) {
         spots.push((Vec2::ZERO, "mark", Some(*t)));
     }
-    // Without threats enough, spare defenders stand on the shot line further out.
+    // Without threats enough, spare defenders stand on the shot line further out. Before a
+    // kick-off that line ends at the ball on the centre spot, so they spread across our half
+    // instead: robots coming home from the other half need not pass the ball to reach them.
     while spots.len() < k {
-        let n = spots.len() as f64;
-        let spot = ctx.legal_spot(ctx.own_goal + (ball - ctx.own_goal) * (0.45 + 0.1 * n));
+        let n = spots.len();
+        let spot = if ctx.kickoff_positions() {
+            let side = if n % 2 == 0 { 1.0 } else { -1.0 };
+            let spacing = ctx.cfg.field.width_mm / 2.0 * KICKOFF_COVER_SPACING;
+            let across = (ball - ctx.own_goal).unit().perp() * (side * spacing * (1 + n / 2) as f64);
+            ctx.legal_spot(ctx.own_goal + (ball - ctx.own_goal) * 0.75 + across)
+        } else {
+            ctx.legal_spot(ctx.own_goal + (ball - ctx.own_goal) * (0.45 + 0.1 * n as f64))
+        };
         spots.push((spot, "cover", None));
     }
     spots
 }
+
+/// Within this far beyond the distance to keep from a restart's ball, robots slow down, millimetres.
+const NEAR_RESTART_BALL_MM: f64 = 600.0;
+/// The speed they slow to, millimetres per second (the stop's limit).
+const NEAR_RESTART_BALL_MM_PER_S: f64 = 1300.0;
+
+/// How far apart spare defenders stand across our half before a kick-off, as a share of the
+/// field's half width.
+const KICKOFF_COVER_SPACING: f64 = 0.27;
 
 fn defence_estimate(ctx: &Ctx, spots: &[(Vec2, &'static str, Option<Vec2>)], threats: &[Vec2]) -> f64 {
     let blocks: Vec<Vec2> = spots.iter().filter(|s| s.1 == "block").map(|s| s.0).collect();
@@ -696,15 +719,32 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
         .collect();
     for (id, (name, spot, _)) in assign(ctx, mem, &remaining, &roles) {
         let mut intent = Intent::go_to(ctx, id, spot, (ball - spot).angle(), name);
-        // Inside the distance to keep: out first, towards our own goal, not straight away from
-        // the ball (which near the centre spot would be into the other half).
+        // Inside the distance to keep: out first, turned towards our own goal rather than straight
+        // away from the ball (which near the centre spot would be into the other half), but by no
+        // more than keeps the straight way out from coming any nearer the ball.
         let keep = ctx.ball_clearance();
+        // Near a ball to keep clear of, slowly: a robot that comes past it fast cannot turn
+        // round the distance in time.
+        if let Some(me) = ctx.our(id)
+            && keep > 0.0
+            && me.pos.dist(ball) < keep + NEAR_RESTART_BALL_MM
+        {
+            intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(NEAR_RESTART_BALL_MM_PER_S);
+        }
         if let Some(me) = ctx.our(id)
             && keep > 0.0
             && me.pos.dist(ball) < keep
         {
-            let away = ((me.pos - ball).unit() + (ctx.own_goal - ball).unit()).unit();
-            intent.target = ball + away * (keep + 80.0);
+            let out_mm = keep + 80.0;
+            let to_goal = (ctx.own_goal - ball).unit();
+            let radial = (me.pos - ball).unit();
+            let away = if radial == Vec2::ZERO {
+                to_goal
+            } else {
+                let most = libm::acos((me.pos.dist(ball) / out_mm).min(1.0));
+                radial.rotate(wrap_angle(to_goal.angle() - radial.angle()).clamp(-most, most))
+            };
+            intent.target = ball + away * out_mm;
             intent.direct = true;
             intent.action = "clear_off";
         }

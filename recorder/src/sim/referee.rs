@@ -15,8 +15,9 @@ const RESTART_TIMEOUT_S: f64 = 10.0;
 const STUCK_S: f64 = 15.0;
 /// The robot id each team keeps in goal (the only one allowed to play the ball in its defence area).
 pub const GOALIE_ID: u8 = 0;
-/// Half time, seconds.
-const HALF_TIME_S: f64 = 5.0;
+/// Half time, seconds: long enough for the teams to change ends at the stop's speed (a real
+/// break is minutes, with robots carried; here they drive).
+const HALF_TIME_S: f64 = 15.0;
 /// Time to get into kick-off positions (a 9 m field at 3 m/s, with margin).
 const KICKOFF_PREP_S: f64 = 4.0;
 
