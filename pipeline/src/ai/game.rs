@@ -81,6 +81,7 @@ pub struct GameTracker {
     /// Where the referee put the ball for that restart: play runs once the ball has left both.
     restart_spot: Option<Vec2>,
     /// The stop is before a kick-off (after a goal, at half time): robots go home during it.
+    /// Only a goal or a stop sets it, and every other command clears it.
     kickoff_next: bool,
     /// Where the referee last placed the ball, until a restart uses it.
     placed_ball: Option<Vec2>,
@@ -118,7 +119,7 @@ impl GameTracker {
     /// Whether the present stop ends in a kick-off: after a goal, at half time, or with the
     /// ball put on the centre spot.
     pub fn kickoff_next(&self) -> bool {
-        self.kickoff_next && self.phase == Phase::Stop
+        self.kickoff_next
     }
 
     /// The stage of the match.

@@ -719,34 +719,33 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
         .collect();
     for (id, (name, spot, _)) in assign(ctx, mem, &remaining, &roles) {
         let mut intent = Intent::go_to(ctx, id, spot, (ball - spot).angle(), name);
-        // Inside the distance to keep: out first, turned towards our own goal rather than straight
-        // away from the ball (which near the centre spot would be into the other half), but by no
-        // more than keeps the straight way out from coming any nearer the ball.
         let keep = ctx.ball_clearance();
-        // Near a ball to keep clear of, slowly: a robot that comes past it fast cannot turn
-        // round the distance in time.
         if let Some(me) = ctx.our(id)
             && keep > 0.0
-            && me.pos.dist(ball) < keep + NEAR_RESTART_BALL_MM
         {
-            intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(NEAR_RESTART_BALL_MM_PER_S);
-        }
-        if let Some(me) = ctx.our(id)
-            && keep > 0.0
-            && me.pos.dist(ball) < keep
-        {
-            let out_mm = keep + 80.0;
-            let to_goal = (ctx.own_goal - ball).unit();
-            let radial = (me.pos - ball).unit();
-            let away = if radial == Vec2::ZERO {
-                to_goal
-            } else {
-                let most = libm::acos((me.pos.dist(ball) / out_mm).min(1.0));
-                radial.rotate(wrap_angle(to_goal.angle() - radial.angle()).clamp(-most, most))
-            };
-            intent.target = ball + away * out_mm;
-            intent.direct = true;
-            intent.action = "clear_off";
+            let dist_mm = me.pos.dist(ball);
+            // Near a ball to keep clear of, slowly: a robot that comes past it fast cannot turn
+            // round the distance in time.
+            if dist_mm < keep + NEAR_RESTART_BALL_MM {
+                intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(NEAR_RESTART_BALL_MM_PER_S);
+            }
+            // Inside the distance to keep: out first, turned towards our own goal rather than
+            // straight away from the ball (which near the centre spot would be into the other
+            // half), but by no more than keeps the straight way out from coming any nearer the ball.
+            if dist_mm < keep {
+                let out_mm = keep + 80.0;
+                let to_goal = (ctx.own_goal - ball).unit();
+                let radial = (me.pos - ball).unit();
+                let away = if radial == Vec2::ZERO {
+                    to_goal
+                } else {
+                    let most = libm::acos((dist_mm / out_mm).min(1.0));
+                    radial.rotate(wrap_angle(to_goal.angle() - radial.angle()).clamp(-most, most))
+                };
+                intent.target = ball + away * out_mm;
+                intent.direct = true;
+                intent.action = "clear_off";
+            }
         }
         mem.roles.insert(id, name);
         children.push(leaf(&intent, 0.5));
