@@ -316,6 +316,10 @@ enum SimCommand {
         /// Update the policy's success rates from the match as it is played.
         #[arg(long)]
         online: bool,
+        /// Try every split between attack and defence: splits with little or no experience draw their
+        /// success rate from the prior (training matches for `wingers learn`).
+        #[arg(long)]
+        explore: bool,
         /// The log to write.
         #[arg(long, short)]
         out: PathBuf,
@@ -700,10 +704,11 @@ enum Baseline {
     Policy,
 }
 
-/// The policy of `--policy FILE` (and `--online`) against `opponent`; `None` when neither is given.
+/// The policy of `--policy FILE` (and `--online`, `--explore`) against `opponent`; `None` when none is given.
 fn policy_arg(
     path: Option<&std::path::Path>,
     online: bool,
+    explore: bool,
     opponent: recorder::sim::OpponentStyle,
 ) -> Result<Option<pipeline::ai::Policy>> {
     let mut policy = match path {
@@ -713,10 +718,11 @@ fn policy_arg(
             policy.source = format!("{}: {}", p.display(), policy.source);
             policy
         }
-        None if online => pipeline::ai::Policy::default(),
+        None if online || explore => pipeline::ai::Policy::default(),
         None => return Ok(None),
     };
     policy.online = online;
+    policy.explore = explore;
     Ok(Some(policy))
 }
 
@@ -770,7 +776,7 @@ fn eval_policy(
     let mut report = serde_json::Map::new();
     if policy.is_some() || online {
         let sides = |online: bool| -> Result<Vec<Option<pipeline::ai::Policy>>> {
-            grid.styles.iter().map(|s| policy_arg(policy, online, *s)).collect()
+            grid.styles.iter().map(|s| policy_arg(policy, online, false, *s)).collect()
         };
         let learned = Variant { name: "learned".into(), policies: sides(online)? };
         let base = match baseline {
@@ -1144,6 +1150,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             realtime,
             policy,
             online,
+            explore,
             out,
             rerun,
             json,
@@ -1174,7 +1181,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             setup.sim.truth_per_frame = truth_per_frame;
             setup.sim.frame_drop = frame_drop;
             if our_team.is_some()
-                && let Some(p) = policy_arg(policy.as_deref(), online, opponent)?
+                && let Some(p) = policy_arg(policy.as_deref(), online, explore, opponent)?
             {
                 setup.pipeline.ai.policy = p;
             }
@@ -1306,7 +1313,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 TeamColour::Yellow => Team::Yellow,
             };
             let mut game = recorder::play::MatchSetup::new(preset, seed, team, opponent);
-            if let Some(p) = policy_arg(policy.as_deref(), online, opponent)? {
+            if let Some(p) = policy_arg(policy.as_deref(), online, false, opponent)? {
                 game.pipeline.ai.policy = p;
             }
             game.sim.frame_drop = frame_drop;

@@ -284,6 +284,21 @@ fn a_fresh_match_checks_identical_and_blessing_it_changes_nothing() {
     assert!(ok(&["check", log_arg]).contains("identical"));
 }
 
+/// A training match that explores the splits checks identical (the exploring policy goes into the log's
+/// configuration), and `learn` fits it into a policy file.
+#[test]
+fn an_exploring_match_is_learnt_from_and_checks_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("explore.mcap");
+    let log_arg = log.to_str().unwrap();
+    ok(&["sim", "match", "--preset", "div-b", "--seed", "5", "--duration", "8s", "--explore", "--out", log_arg]);
+    assert!(ok(&["check", log_arg]).contains("identical"));
+    let policy = dir.path().join("policy.json");
+    let fitted = ok(&["learn", log_arg, "--out", policy.to_str().unwrap()]);
+    assert!(fitted.contains("1 logs"), "{fitted}");
+    assert!(std::fs::read_to_string(&policy).unwrap().contains("\"format\": \"wingers-policy\""));
+}
+
 #[test]
 fn a_fresh_rendered_match_checks_identical_and_writes_its_new_outputs() {
     let dir = tempfile::tempdir().unwrap();

@@ -2,7 +2,8 @@
 //! matches recorded to logs, `learn` over them into a policy file that reads
 //! back, the policy played (Thompson draws and online updates) twice with the
 //! same outputs, and its log re-run identical by `check`, since the draws and
-//! the online posteriors are pipeline state fed only by recorded inputs.
+//! the online posteriors are pipeline state fed only by recorded inputs; the
+//! same for a match that explores every split.
 //! The binary's `wingers learn` is run in `tests/cli.rs`.
 
 use analyzer::learn::{LearnOptions, PolicyFile, learn};
@@ -137,4 +138,18 @@ fn a_policy_file_of_another_kind_is_refused_with_what_to_do() {
     std::fs::write(&path, "{\"format\": \"wingers-policy\", \"version\": 99}").unwrap();
     let e = PolicyFile::read(&path).unwrap_err().to_string();
     assert!(e.contains("version 99"), "{e}");
+}
+
+/// Exploring from no experience at all, the team tries splits the plain team does not, and the match
+/// re-runs identical: the draws of unseen splits come from the pipeline's seed too.
+#[test]
+fn an_exploring_match_tries_other_splits_and_replays_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let policy = Policy { explore: true, ..Policy::default() };
+    let explored = messages(11, &policy);
+    assert!(decisions(&explored) != decisions(&messages(11, &Policy::default())), "exploring changed no split");
+    let played = dir.path().join("explored.mcap");
+    record(&played, 11, OpponentStyle::Aggressive, Some(&policy));
+    let report = check_log(&played, &CheckOptions::default(), &|_| {}).unwrap();
+    assert!(report.identical(), "{report}");
 }

@@ -18,7 +18,9 @@
 //! numbers) and scales each split's success estimate by its draw relative
 //! to the other splits': arms that did well are chosen more often, without
 //! losing the exploration the posterior's spread gives. With `online` on,
-//! closed epochs update the posteriors during the match.
+//! closed epochs update the posteriors during the match. With `explore` on,
+//! splits with little or no experience draw from the prior as well, so a
+//! split the heuristic never picks still gets tried in training matches.
 //!
 //! ```
 //! use pipeline::ai::BetaPosterior;
@@ -469,6 +471,9 @@ pub struct Policy {
     pub sampling: Sampling,
     /// Update the posteriors from the epochs of the match being played.
     pub online: bool,
+    /// Try every split: arms below `min_evidence`, and arms never seen, draw from their posterior or
+    /// the prior too, so a split the heuristic never picks gets tried (for training rounds).
+    pub explore: bool,
     /// Weight of one epoch in an online update.
     pub online_weight: f64,
     /// How outcomes are credited (online updates; the learner records the one it used).
@@ -488,6 +493,7 @@ impl Default for Policy {
             gain: 4.0,
             sampling: Sampling::Thompson,
             online: false,
+            explore: false,
             online_weight: 1.0,
             credit: CreditConfig::default(),
             source: String::new(),
@@ -505,7 +511,7 @@ impl Policy {
 
     /// Whether the policy learns or samples at all (otherwise the AI runs exactly as without one).
     pub fn adaptive(&self) -> bool {
-        !self.arms.is_empty() || self.online
+        !self.arms.is_empty() || self.online || self.explore
     }
 }
 
@@ -518,14 +524,22 @@ pub struct Draws {
     pub theta: BTreeMap<String, f64>,
     /// The policy's gain.
     pub gain: f64,
+    /// When exploring: the epoch's seed for the draws of arms without a posterior, and the prior
+    /// they are drawn from.
+    pub explore: Option<(u64, BetaPosterior)>,
 }
 
 impl Draws {
     /// Factors for the splits `attackers` in `situation` (without the score): each draw over the mean
     /// draw of the splits that have one, to the gain; 1 for splits without.
     pub fn factors(&self, situation: &str, attackers: &[usize]) -> Vec<f64> {
-        let theta: Vec<Option<f64>> =
-            attackers.iter().map(|&k| self.theta.get(&arm_key(k, situation, self.score)).copied()).collect();
+        let theta: Vec<Option<f64>> = attackers
+            .iter()
+            .map(|&k| {
+                let key = arm_key(k, situation, self.score);
+                self.theta.get(&key).copied().or_else(|| self.prior_draw(&key))
+            })
+            .collect();
         let known: Vec<f64> = theta.iter().flatten().copied().collect();
         if known.len() < 2 {
             return vec![1.0; attackers.len()];
@@ -542,6 +556,20 @@ impl Draws {
             })
             .collect()
     }
+}
+
+impl Draws {
+    /// An unseen arm's draw from the prior when exploring: its own generator, seeded by the epoch and
+    /// the key, so the draw does not depend on which other arms were asked for first.
+    fn prior_draw(&self, key: &str) -> Option<f64> {
+        let (seed, prior) = self.explore?;
+        Some(prior.sample(&mut SeededRng::new(seed, fnv1a(key))))
+    }
+}
+
+/// FNV-1a of `text`: a stable hash (std's hasher may change between releases).
+fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 /// The AI's learning state: the posteriors as they stand, the generator, this epoch's draws and the
@@ -563,7 +591,7 @@ impl Learner {
         Learner {
             posteriors: policy.arms.clone(),
             rng: SeededRng::new(seed, POLICY_STREAM),
-            draws: Draws { score: "level", theta: BTreeMap::new(), gain: policy.gain },
+            draws: Draws { score: "level", theta: BTreeMap::new(), gain: policy.gain, explore: None },
             next_draw_ns: None,
             tracker: ExperienceTracker::new(policy.credit.clone(), our_team),
             updates: 0,
@@ -597,7 +625,7 @@ impl Learner {
         let prior_n = self.policy.prior.alpha + self.policy.prior.beta;
         let mut theta = BTreeMap::new();
         for (key, p) in &self.posteriors {
-            if p.alpha + p.beta - prior_n < self.policy.min_evidence {
+            if !self.policy.explore && p.alpha + p.beta - prior_n < self.policy.min_evidence {
                 continue;
             }
             let t = match self.policy.sampling {
@@ -607,6 +635,7 @@ impl Learner {
             theta.insert(key.clone(), t);
         }
         self.draws.theta = theta;
+        self.draws.explore = self.policy.explore.then(|| (self.rng.next_u64(), self.policy.prior));
     }
 
     /// After the AI decided: the decision may open an epoch.
@@ -763,10 +792,33 @@ mod tests {
         let mut theta = BTreeMap::new();
         theta.insert(arm_key(2, "offence_middle", "level"), 0.6);
         theta.insert(arm_key(3, "offence_middle", "level"), 0.4);
-        let d = Draws { score: "level", theta, gain: 1.0 };
+        let d = Draws { score: "level", theta, gain: 1.0, explore: None };
         let f = d.factors("offence_middle", &[1, 2, 3]);
         assert_eq!(f[0], 1.0);
         assert!((f[1] - 1.2).abs() < 1e-12 && (f[2] - 0.8).abs() < 1e-12, "{f:?}");
         assert_eq!(d.factors("defence_middle", &[1, 2, 3]), vec![1.0; 3]);
+    }
+
+    /// Exploring, every split gets a draw, an unseen one from the prior: the same for the same seed
+    /// whatever else is asked, and without exploring an unseen split keeps 1.
+    #[test]
+    fn exploring_draws_every_split() {
+        let policy = Policy { explore: true, ..Policy::default() };
+        let f = FieldGeometry::division_b();
+        let draws = |seed| {
+            let mut learner = Learner::new(&policy, Team::Blue, seed);
+            learner.before_decision(&world(0, Possession::Contested, None), Side::Negative, &f);
+            learner.draws().clone()
+        };
+        let d = draws(3);
+        let all = d.factors("offence_middle", &[1, 2, 3, 4]);
+        assert!(all.iter().all(|x| *x != 1.0 && x.is_finite()), "{all:?}");
+        assert_eq!(d.factors("offence_middle", &[3, 4]), d.factors("offence_middle", &[3, 4]));
+        assert_eq!(draws(3).factors("offence_middle", &[2, 4]), draws(3).factors("offence_middle", &[2, 4]));
+        assert_ne!(draws(4).factors("offence_middle", &[1, 2, 3, 4]), all);
+        let theta_4 = d.prior_draw(&arm_key(4, "offence_middle", "level"));
+        assert_eq!(theta_4, d.prior_draw(&arm_key(4, "offence_middle", "level")));
+        let quiet = Draws { explore: None, ..d };
+        assert_eq!(quiet.factors("offence_middle", &[1, 2]), vec![1.0; 2]);
     }
 }
