@@ -531,7 +531,8 @@ pub struct Draws {
 
 impl Draws {
     /// Factors for the splits `attackers` in `situation` (without the score): each draw over the mean
-    /// draw of the splits that have one, to the gain; 1 for splits without.
+    /// draw of the splits that have one, to the gain; 1 for splits without (when exploring, every split
+    /// has one: an unseen split draws from the prior).
     pub fn factors(&self, situation: &str, attackers: &[usize]) -> Vec<f64> {
         let theta: Vec<Option<f64>> = attackers
             .iter()
@@ -556,9 +557,7 @@ impl Draws {
             })
             .collect()
     }
-}
 
-impl Draws {
     /// An unseen arm's draw from the prior when exploring: its own generator, seeded by the epoch and
     /// the key, so the draw does not depend on which other arms were asked for first.
     fn prior_draw(&self, key: &str) -> Option<f64> {
