@@ -158,6 +158,9 @@ pub struct ViolationEvent {
     pub x_mm: f64,
     /// Where it was, millimetres.
     pub y_mm: f64,
+    /// Seconds since a robot of the other team last drove into it, if that was within the last 5 s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shoved_s_ago: Option<f64>,
 }
 
 /// Violations listed with time and place (the counts go on regardless).
@@ -359,6 +362,7 @@ impl Match {
                         robot_id: v.1,
                         x_mm: r.pos.x,
                         y_mm: r.pos.y,
+                        shoved_s_ago: (r.shoved_s_ago <= 5.0).then_some(r.shoved_s_ago),
                     });
                 }
             }

@@ -177,6 +177,43 @@ fn a_robot_running_into_a_dribbled_ball_knocks_it_off() {
     assert!(knocked_at.is_some(), "the ball never came off the dribbler");
 }
 
+/// What an accelerometer reports adds up to the change in velocity, bumps included: a robot
+/// driven into another and then into the wall has its every knock in `accel`, so the
+/// firmware's integrated velocity does not keep a knock as a lasting error. The robot driven
+/// into is marked as shoved by the other team; the one driving is not.
+#[test]
+fn the_accelerometer_feels_bumps_and_walls() {
+    let p0 = Preset::load("small-2005").unwrap();
+    let mut p = Physics::new(p0.field, p0.robot, p0.ball, 1, 1);
+    p.slip = false;
+    let runner = p.index_of(Team::Blue, 0).unwrap();
+    let standing = p.index_of(Team::Yellow, 0).unwrap();
+    p.robots[runner].pos = V2::new(0.0, 0.0);
+    p.robots[runner].heading_rad = 0.0;
+    p.robots[standing].pos = V2::new(800.0, 30.0);
+    let mut motors = vec![MotorCommand::default(); p.robots.len()];
+    motors[runner] = MotorCommand { forward_mm_per_s: 1500.0, ..Default::default() };
+    let mut events = Vec::new();
+    let dt_s = 0.001;
+    let mut felt = [V2::ZERO; 2];
+    let start = [p.robots[runner].vel, p.robots[standing].vel];
+    let mut bumped = false;
+    for _ in 0..4000 {
+        p.step(dt_s, &motors, &mut events);
+        for (k, i) in [runner, standing].into_iter().enumerate() {
+            felt[k] += p.robots[i].accel * dt_s;
+        }
+        bumped |= p.robots[standing].vel.norm() > 100.0;
+    }
+    assert!(bumped, "the runner never reached the other robot");
+    for (k, i) in [runner, standing].into_iter().enumerate() {
+        let change = p.robots[i].vel - start[k];
+        assert!((felt[k] - change).norm() < 1e-6, "robot {k}: felt {felt:?}, velocity changed by {change:?}");
+    }
+    assert!(p.robots[standing].shoved_s_ago < 4.0, "the robot driven into is marked shoved");
+    assert!(p.robots[runner].shoved_s_ago.is_infinite(), "the robot driving is not");
+}
+
 #[test]
 fn stability_control_reduces_drift() {
     let preset = Preset::load("div-b").unwrap();

@@ -664,6 +664,26 @@ mod tests {
         assert!(kicker.max_speed_mm_per_s < 1200.0, "{kicker:?}");
     }
 
+    /// Before their kick-off, a robot on its way home past the ball is held to a speed it can
+    /// still brake from before the distance to keep: slower the nearer it gets, full speed only
+    /// far away. Without it, robots crossing at half time came into the centre circle.
+    #[test]
+    fn robots_near_a_restart_ball_go_no_faster_than_they_can_brake() {
+        let speed_at = |x_mm: f64, y_mm: f64| {
+            let mut ai = ai();
+            ai.on_referee(&referee(RefereeCommand::PrepareKickoff(Team::Yellow)));
+            let mut w = world((0.0, 0.0));
+            let r = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 3).unwrap();
+            (r.x_mm, r.y_mm) = (x_mm, y_mm);
+            let out = ai.tick(&w);
+            out.intents.iter().find(|i| i.robot_id == 3).unwrap().max_speed_mm_per_s
+        };
+        let (near, mid, far) = (speed_at(600.0, 500.0), speed_at(2000.0, 900.0), speed_at(4000.0, 900.0));
+        assert!(near <= 1300.0 + 1e-9, "{near}");
+        assert!(near < mid && mid < far, "{near} {mid} {far}");
+        assert!(mid < 3000.0, "{mid}");
+    }
+
     /// The same world twice gives the same roles: the current assignment is kept.
     #[test]
     fn roles_do_not_thrash_on_a_still_world() {

@@ -275,6 +275,8 @@ fn defence_spots(ctx: &Ctx, k: usize, threats: &[Vec2]) -> Vec<(Vec2, &'static s
 const NEAR_RESTART_BALL_MM: f64 = 600.0;
 /// The speed they slow to, millimetres per second (the stop's limit).
 const NEAR_RESTART_BALL_MM_PER_S: f64 = 1300.0;
+/// The braking they plan with on the way there, mm/s²: half what the robots can, for the lag.
+const NEAR_RESTART_BRAKE_MM_PER_S2: f64 = 2000.0;
 
 /// How far apart spare defenders stand across our half before a kick-off, as a share of the
 /// field's half width.
@@ -725,10 +727,13 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
         {
             let dist_mm = me.pos.dist(ball);
             // Near a ball to keep clear of, slowly: a robot that comes past it fast cannot turn
-            // round the distance in time.
-            if dist_mm < keep + NEAR_RESTART_BALL_MM {
-                intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(NEAR_RESTART_BALL_MM_PER_S);
-            }
+            // round the distance in time. Further out, no faster than still brakes to that speed
+            // by then, since a robot crossing the field at full speed needs metres to slow down.
+            let braking_mm_per_s = libm::sqrt(
+                NEAR_RESTART_BALL_MM_PER_S * NEAR_RESTART_BALL_MM_PER_S
+                    + 2.0 * NEAR_RESTART_BRAKE_MM_PER_S2 * (dist_mm - keep - NEAR_RESTART_BALL_MM).max(0.0),
+            );
+            intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(braking_mm_per_s);
             // Inside the distance to keep: out first, turned towards our own goal rather than
             // straight away from the ball (which near the centre spot would be into the other
             // half), but by no more than keeps the straight way out from coming any nearer the ball.

@@ -56,6 +56,8 @@ pub struct RobotBody {
     pub slip_rad_per_mm_per_s: f64,
     /// On the field (robots can be taken off).
     pub active: bool,
+    /// Seconds since a robot of the other team last drove into this one (infinite: never).
+    pub shoved_s_ago: f64,
 }
 
 /// The ball.
@@ -160,6 +162,7 @@ impl Physics {
                     yaw_drift_rad_per_mm: rng.uniform(-1.0, 1.0) * 0.05e-3,
                     slip_rad_per_mm_per_s: rng.uniform(-1.0, 1.0) * 0.035e-3,
                     active: true,
+                    shoved_s_ago: f64::INFINITY,
                 });
             }
         }
@@ -196,6 +199,7 @@ impl Physics {
             if !robot.active {
                 continue;
             }
+            robot.shoved_s_ago += dt_s;
             let m = motors.get(i).copied().unwrap_or_default();
             let target_body = V2::new(m.forward_mm_per_s, m.left_mm_per_s).clamp_norm(spec.max_speed_mm_per_s);
             let mut target = target_body.rotate(robot.heading_rad);
@@ -216,12 +220,20 @@ impl Physics {
             robot.pos += robot.vel * dt_s;
             robot.heading_rad = wrap_angle(robot.heading_rad + robot.omega_rad_per_s * dt_s);
         }
+        let driven: Vec<V2> = self.robots.iter().map(|r| r.vel).collect();
         self.collide_robots();
         self.keep_robots_inside();
+        // An accelerometer feels a bump or a wall as much as the wheels' push: without that, the
+        // firmware's integrated velocity keeps every knock as a lasting error.
+        for (robot, before) in self.robots.iter_mut().zip(driven) {
+            robot.accel += (robot.vel - before) * (1.0 / dt_s);
+        }
         self.step_ball(dt_s, motors, events);
     }
 
     fn collide_robots(&mut self) {
+        /// Speed towards another robot at contact above which it counts as driven into, not touched.
+        const SHOVE_MM_PER_S: f64 = 200.0;
         let r2 = 2.0 * self.robot_spec.radius_mm;
         for i in 0..self.robots.len() {
             for j in i + 1..self.robots.len() {
@@ -239,6 +251,15 @@ impl Physics {
                 let push = n * ((r2 - dist) / 2.0);
                 let closing = (a.vel - b.vel).dot(n);
                 let (a, b) = split_pair(&mut self.robots, i, j);
+                if a.team != b.team {
+                    // Who drove into whom: the one coming at the other faster than a nudge.
+                    if b.vel.dot(n) < -SHOVE_MM_PER_S {
+                        a.shoved_s_ago = 0.0;
+                    }
+                    if a.vel.dot(n) > SHOVE_MM_PER_S {
+                        b.shoved_s_ago = 0.0;
+                    }
+                }
                 a.pos -= push;
                 b.pos += push;
                 if closing > 0.0 {
