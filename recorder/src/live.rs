@@ -582,6 +582,7 @@ pub fn play_live(
         held: VecDeque::new(),
         tick_seq: 0,
         last_now: None,
+        last_restamp_ns: TimeNs(i64::MIN),
         shared: Arc::clone(&shared),
         board: Board::default(),
         epoch,
@@ -946,6 +947,8 @@ struct Ticker {
     held: VecDeque<Arrival>,
     tick_seq: u64,
     last_now: Option<TimeNs>,
+    /// The last time an input late for its tick was stamped with ([`Ticker::stamped`]).
+    last_restamp_ns: TimeNs,
     shared: Arc<Shared>,
     board: Board,
     epoch: Instant,
@@ -1067,7 +1070,8 @@ impl Ticker {
 
     /// Feeds inputs to the pipeline in order and records them (and what vision made of frames).
     fn feed(&mut self, due: Vec<Arrival>) {
-        let mut due = due.into_iter().map(|a| a.entry).peekable();
+        let due: Vec<LogEntry> = due.into_iter().map(|a| self.stamped(a.entry)).collect();
+        let mut due = due.into_iter().peekable();
         while let Some(entry) = due.next() {
             if !matches!(entry.message, Message::CameraFrame(_)) {
                 match &entry.message {
@@ -1113,6 +1117,20 @@ impl Ticker {
                 }
             }
         }
+    }
+
+    /// An input as the log keeps it: one stamped at or before the last tick's `now` but fed only
+    /// after that tick (a camera thread held up between its stamp and its send, on a busy
+    /// machine) is stamped just after the tick, and after any other such input, since check
+    /// feeds the log in time order and must meet it where the pipeline did.
+    fn stamped(&mut self, mut entry: LogEntry) -> LogEntry {
+        if let Some(last) = self.last_now
+            && entry.receive_ns <= last
+        {
+            entry.receive_ns = TimeNs(last.0.max(self.last_restamp_ns.0) + 1);
+            self.last_restamp_ns = entry.receive_ns;
+        }
+        entry
     }
 
     fn tick(&mut self, now_ns: TimeNs, tick_start: Instant, newest_input: Option<Instant>, jobs: &Sender<RadioJob>) {
