@@ -1540,6 +1540,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 );
                 let total: u64 = s.violations.values().sum();
                 println!("  rule violations: {total} {:?}", s.violations);
+                let after_shove: u64 = s.violations_after_shove.values().sum();
+                println!(
+                    "    of them {after_shove} within {} s of a robot of theirs driving into ours {:?}",
+                    recorder::play::SHOVED_RECENTLY_S,
+                    s.violations_after_shove
+                );
                 if let Some(t) = s.first_shot_median_s {
                     println!("  first kick after {t:.1} s (median)");
                 }

@@ -141,6 +141,9 @@ pub struct MatchResult {
     pub first_shot_s: Option<f64>,
     /// Rule violations by our team, by kind (each counted once per robot per occurrence).
     pub violations: std::collections::BTreeMap<String, u64>,
+    /// Of those, the ones by a robot that a robot of the other team drove into within the last
+    /// [`SHOVED_RECENTLY_S`] (a referee would have called that push first).
+    pub violations_after_shove: std::collections::BTreeMap<String, u64>,
     /// The first violations, with when and who, for finding out why.
     pub violation_events: Vec<ViolationEvent>,
 }
@@ -162,6 +165,9 @@ pub struct ViolationEvent {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shoved_s_ago: Option<f64>,
 }
+
+/// How recently a robot must have been driven into for its violation to count as after a shove, seconds.
+pub const SHOVED_RECENTLY_S: f64 = 0.5;
 
 /// Violations listed with time and place (the counts go on regardless).
 const VIOLATION_EVENTS_KEPT: usize = 50;
@@ -353,8 +359,12 @@ impl Match {
         for v in &now_violating {
             if !self.violating.contains(v) {
                 *self.result.violations.entry(v.0.to_string()).or_default() += 1;
+                let robot = physics.robots.iter().find(|r| r.team == team && r.robot_id == v.1);
+                if robot.is_some_and(|r| r.shoved_s_ago <= SHOVED_RECENTLY_S) {
+                    *self.result.violations_after_shove.entry(v.0.to_string()).or_default() += 1;
+                }
                 if self.result.violation_events.len() < VIOLATION_EVENTS_KEPT
-                    && let Some(r) = physics.robots.iter().find(|r| r.team == team && r.robot_id == v.1)
+                    && let Some(r) = robot
                 {
                     self.result.violation_events.push(ViolationEvent {
                         time_s: now.as_secs_f64(),
@@ -420,6 +430,8 @@ pub struct TournamentSummary {
     pub goal_difference_ci95: (f64, f64),
     /// Rule violations, all matches, by kind.
     pub violations: std::collections::BTreeMap<String, u64>,
+    /// Of those, the ones just after a robot of the other team drove into ours, by kind.
+    pub violations_after_shove: std::collections::BTreeMap<String, u64>,
     /// Median match time of our first kick, seconds.
     pub first_shot_median_s: Option<f64>,
 }
@@ -440,12 +452,17 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
     let mean = diffs.iter().sum::<f64>() / nf;
     let var = if n > 1 { diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (nf - 1.0) } else { 0.0 };
     let se = (var / nf).sqrt();
-    let mut violations = std::collections::BTreeMap::new();
-    for r in results {
-        for (k, v) in &r.violations {
-            *violations.entry(k.clone()).or_default() += v;
+    let total = |by_kind: fn(&MatchResult) -> &std::collections::BTreeMap<String, u64>| {
+        let mut all = std::collections::BTreeMap::new();
+        for r in results {
+            for (k, v) in by_kind(r) {
+                *all.entry(k.clone()).or_default() += v;
+            }
         }
-    }
+        all
+    };
+    let violations = total(|r| &r.violations);
+    let violations_after_shove = total(|r| &r.violations_after_shove);
     let mut shots: Vec<f64> = results.iter().filter_map(|r| r.first_shot_s).collect();
     shots.sort_by(f64::total_cmp);
     TournamentSummary {
@@ -460,6 +477,7 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
         goal_difference_mean: mean,
         goal_difference_ci95: (mean - 1.96 * se, mean + 1.96 * se),
         violations,
+        violations_after_shove,
         first_shot_median_s: shots.get(shots.len() / 2).copied(),
     }
 }
@@ -467,6 +485,19 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The tournament's counts add up each match's, those after a shove apart and among them.
+    #[test]
+    fn violations_after_a_shove_are_summed_apart() {
+        let one = |all: u64, shoved: u64| MatchResult {
+            violations: [("ball_distance".to_string(), all)].into(),
+            violations_after_shove: if shoved > 0 { [("ball_distance".to_string(), shoved)].into() } else { [].into() },
+            ..Default::default()
+        };
+        let s = summarise(&[one(3, 1), one(2, 0), one(4, 4)]);
+        assert_eq!(s.violations["ball_distance"], 9);
+        assert_eq!(s.violations_after_shove["ball_distance"], 5);
+    }
 
     #[test]
     fn a_config_file_overlays_the_settings_it_names_and_refuses_unknown_ones() {
