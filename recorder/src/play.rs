@@ -168,6 +168,8 @@ pub struct ViolationEvent {
 
 /// How recently a robot must have been driven into for its violation to count as after a shove, seconds.
 pub const SHOVED_RECENTLY_S: f64 = 0.5;
+/// How long after a shove a listed violation still says when it was, seconds.
+const SHOVE_LISTED_S: f64 = 5.0;
 
 /// Violations listed with time and place (the counts go on regardless).
 const VIOLATION_EVENTS_KEPT: usize = 50;
@@ -372,7 +374,7 @@ impl Match {
                         robot_id: v.1,
                         x_mm: r.pos.x,
                         y_mm: r.pos.y,
-                        shoved_s_ago: (r.shoved_s_ago <= 5.0).then_some(r.shoved_s_ago),
+                        shoved_s_ago: (r.shoved_s_ago <= SHOVE_LISTED_S).then_some(r.shoved_s_ago),
                     });
                 }
             }
