@@ -582,7 +582,7 @@ pub fn play_live(
         held: VecDeque::new(),
         tick_seq: 0,
         last_now: None,
-        last_restamp_ns: TimeNs(i64::MIN),
+        last_fed_ns: TimeNs(i64::MIN),
         shared: Arc::clone(&shared),
         board: Board::default(),
         epoch,
@@ -933,6 +933,29 @@ impl FrameCadence {
     }
 }
 
+/// Keeps an input for its tick, in receive order: two camera threads can stamp frames in one
+/// order and send them in the other.
+fn hold_in_order(held: &mut VecDeque<Arrival>, a: Arrival) {
+    let at = held.partition_point(|h| h.entry.receive_ns <= a.entry.receive_ns);
+    held.insert(at, a);
+}
+
+/// The time an input received at `receive_ns` is logged at, after the last tick's `now` and the
+/// last input fed: no earlier than any input fed before it, since check feeds the log in time
+/// order and must meet each input where the pipeline did. One stamped at or before that tick but
+/// fed only after it (a camera thread held up between its stamp and its send, on a busy machine)
+/// goes 1 ns after the tick and after every input fed since; one of the same time as the last
+/// input fed keeps it (check keeps file order within a time).
+fn log_stamp(receive_ns: TimeNs, last_now: Option<TimeNs>, last_fed_ns: TimeNs) -> TimeNs {
+    let after_tick = last_now.is_some_and(|now| receive_ns <= now);
+    if after_tick || receive_ns < last_fed_ns {
+        let floor = last_now.map_or(last_fed_ns, |now| now.max(last_fed_ns));
+        TimeNs(floor.0 + 1)
+    } else {
+        receive_ns
+    }
+}
+
 /// The tick thread's state: the pipeline, the log and the figures.
 struct Ticker {
     pipeline: Pipeline,
@@ -947,8 +970,8 @@ struct Ticker {
     held: VecDeque<Arrival>,
     tick_seq: u64,
     last_now: Option<TimeNs>,
-    /// The last time an input late for its tick was stamped with ([`Ticker::stamped`]).
-    last_restamp_ns: TimeNs,
+    /// The receive time of the last input fed ([`Ticker::stamped`]).
+    last_fed_ns: TimeNs,
     shared: Arc<Shared>,
     board: Board,
     epoch: Instant,
@@ -998,7 +1021,7 @@ impl Ticker {
                 // Inputs held back for the clock are looked at again shortly.
                 let wait = if self.held.is_empty() { wait } else { wait.min(Duration::from_micros(200)) };
                 match inputs.recv_timeout(wait) {
-                    Ok(a) => self.held.push_back(a),
+                    Ok(a) => hold_in_order(&mut self.held, a),
                     Err(RecvTimeoutError::Timeout) if self.held.is_empty() => break,
                     Err(RecvTimeoutError::Timeout) => {}
                     Err(RecvTimeoutError::Disconnected) => {
@@ -1056,7 +1079,7 @@ impl Ticker {
         let mut ended = false;
         loop {
             match inputs.try_recv() {
-                Ok(a) => self.held.push_back(a),
+                Ok(a) => hold_in_order(&mut self.held, a),
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => {
                     ended = true;
@@ -1119,17 +1142,10 @@ impl Ticker {
         }
     }
 
-    /// An input as the log keeps it: one stamped at or before the last tick's `now` but fed only
-    /// after that tick (a camera thread held up between its stamp and its send, on a busy
-    /// machine) is stamped just after the tick, and after any other such input, since check
-    /// feeds the log in time order and must meet it where the pipeline did.
+    /// An input as the log keeps it ([`log_stamp`]).
     fn stamped(&mut self, mut entry: LogEntry) -> LogEntry {
-        if let Some(last) = self.last_now
-            && entry.receive_ns <= last
-        {
-            entry.receive_ns = TimeNs(last.0.max(self.last_restamp_ns.0) + 1);
-            self.last_restamp_ns = entry.receive_ns;
-        }
+        entry.receive_ns = log_stamp(entry.receive_ns, self.last_now, self.last_fed_ns);
+        self.last_fed_ns = entry.receive_ns;
         entry
     }
 
@@ -1251,5 +1267,35 @@ mod tests {
         let l = LatencyFigures::of(&mut ns).unwrap();
         assert_eq!((l.samples, l.median_ms, l.p99_ms, l.max_ms), (100, 51.0, 99.0, 100.0));
         assert_eq!(LatencyFigures::of(&mut []), None);
+    }
+
+    fn arrival(receive_ns: i64) -> Arrival {
+        Arrival {
+            entry: LogEntry::at(TimeNs(receive_ns), Message::Tick(Tick { tick_seq: 0, now_ns: TimeNs(0) })),
+            at: Instant::now(),
+        }
+    }
+
+    #[test]
+    fn inputs_sent_out_of_stamp_order_wait_in_stamp_order() {
+        let mut held = VecDeque::new();
+        for ns in [20, 10, 30, 10, 15] {
+            hold_in_order(&mut held, arrival(ns));
+        }
+        let order: Vec<i64> = held.iter().map(|a| a.entry.receive_ns.0).collect();
+        assert_eq!(order, [10, 10, 15, 20, 30]);
+    }
+
+    #[test]
+    fn an_input_fed_after_a_later_one_or_after_its_tick_is_logged_after_both() {
+        // In order, and a tie with the last input fed: kept.
+        assert_eq!(log_stamp(TimeNs(50), Some(TimeNs(40)), TimeNs(45)), TimeNs(50));
+        assert_eq!(log_stamp(TimeNs(45), Some(TimeNs(40)), TimeNs(45)), TimeNs(45));
+        // Fed after a later-stamped input.
+        assert_eq!(log_stamp(TimeNs(42), Some(TimeNs(40)), TimeNs(45)), TimeNs(46));
+        assert_eq!(log_stamp(TimeNs(5), None, TimeNs(9)), TimeNs(10));
+        // Fed after the tick it predates, with or without inputs fed since.
+        assert_eq!(log_stamp(TimeNs(38), Some(TimeNs(40)), TimeNs(30)), TimeNs(41));
+        assert_eq!(log_stamp(TimeNs(40), Some(TimeNs(40)), TimeNs(41)), TimeNs(42));
     }
 }
