@@ -167,6 +167,9 @@ pub struct RobotTrack {
     pub heading: AxisFilter,
     /// Last update time per camera.
     pub camera_seen_ns: BTreeMap<u8, TimeNs>,
+    /// Each camera's last detection of this robot as it saw it (before its offset), when the robot was
+    /// slow enough to learn offsets from: time and field position, millimetres.
+    raw_seen: BTreeMap<u8, (TimeNs, [f64; 2])>,
     relocation: Option<Pending>,
 }
 
@@ -264,7 +267,6 @@ struct CameraState {
     seq_order: std::collections::VecDeque<u32>,
     /// This camera's detections sit this far from the fused world, millimetres.
     offset_mm: [f64; 2],
-    offset_samples: u64,
     /// A capture time far ahead of everything, waiting for a second frame to confirm it.
     leap_ns: Option<TimeNs>,
 }
@@ -284,6 +286,8 @@ const TIME_LEAP_NS: i64 = 10_000_000_000;
 const MAX_OFFSET_MM: f64 = 60.0;
 /// Offsets are learned only from robots slower than this (filter lag would read as offset).
 const OFFSET_MAX_SPEED_MM_PER_S: f64 = 800.0;
+/// Two cameras' detections of a robot this close in time are compared for their offsets, nanoseconds.
+const OFFSET_PAIR_WINDOW_NS: i64 = 20_000_000;
 /// Only a track updated this recently can claim another id's detection as a misread, nanoseconds.
 const CONFUSION_FRESH_NS: i64 = 100_000_000;
 /// A misread id lies on the robot it belongs to: within this of its track, millimetres.
@@ -303,6 +307,8 @@ pub struct Tracker {
     ball: Option<BallTrack>,
     ball_birth: Option<Pending>,
     cameras: BTreeMap<u8, CameraState>,
+    /// Offset samples taken per camera pair (lower id first).
+    offset_pair_samples: BTreeMap<(u8, u8), u64>,
     latest_capture_ns: Option<TimeNs>,
     counters: TrackingCounters,
     recording: bool,
@@ -320,6 +326,7 @@ impl Tracker {
             ball: None,
             ball_birth: None,
             cameras: BTreeMap::new(),
+            offset_pair_samples: BTreeMap::new(),
             latest_capture_ns: None,
             counters: TrackingCounters::default(),
             recording: false,
@@ -585,18 +592,24 @@ impl Tracker {
         let shift = commanded(track, at);
         let c = self.config.clone();
         let Some(track) = self.robots.get_mut(&key) else { return };
-        // Offsets: residual of this camera against a track that another camera has just been updating.
-        let other_recent =
-            track.camera_seen_ns.iter().any(|(cid, seen)| *cid != camera_id && at.0 - seen.0 <= 50_000_000);
+        // Offsets: this camera's view of a slow robot against another camera's view of it a moment ago,
+        // both as the cameras saw them. Raw against raw, not against the fused track (which this
+        // camera's own corrected detections feed), so nothing is learned where no offset is.
         let slow = libm::hypot(track.x.velocity(), track.y.velocity()) < OFFSET_MAX_SPEED_MM_PER_S;
-        let residual = if c.learn_camera_offsets && other_recent && slow {
-            let (px, _, _) = track.x.predicted(at, c.robot_accel_sigma_mm_per_s2);
-            let (py, _, _) = track.y.predicted(at, c.robot_accel_sigma_mm_per_s2);
-            // Raw detection minus fused prediction.
-            Some([x + offset[0] - px, y + offset[1] - py])
+        let mut pairs = Vec::new();
+        if c.learn_camera_offsets && slow {
+            let raw = [x + offset[0], y + offset[1]];
+            let (vx, vy) = (track.x.velocity(), track.y.velocity());
+            for (&other, &(seen, p)) in &track.raw_seen {
+                if other != camera_id && (at.0 - seen.0).abs() <= OFFSET_PAIR_WINDOW_NS {
+                    let dt = seconds_between(seen, at);
+                    pairs.push((other, [raw[0] - (p[0] + vx * dt), raw[1] - (p[1] + vy * dt)]));
+                }
+            }
+            track.raw_seen.insert(camera_id, (at, raw));
         } else {
-            None
-        };
+            track.raw_seen.clear();
+        }
         let snapshots = [track.x.snapshot(), track.y.snapshot(), track.heading.snapshot()];
         let (accel, alpha) = (c.robot_accel_sigma_mm_per_s2, c.robot_alpha_sigma_rad_per_s2);
         if let Some(s) = shift {
@@ -628,32 +641,33 @@ impl Tracker {
         if bumped {
             self.counters.robot_bumps += 1;
         }
-        if let Some(res) = residual {
-            self.learn_offset(camera_id, res);
+        for (other, difference) in pairs {
+            self.learn_offset(camera_id, other, difference);
         }
     }
 
-    fn learn_offset(&mut self, camera_id: u8, residual: [f64; 2]) {
-        let rate_floor = self.config.offset_rate;
-        let Some(cam) = self.cameras.get_mut(&camera_id) else { return };
-        cam.offset_samples += 1;
-        let rate = (1.0 / cam.offset_samples as f64).max(rate_floor);
-        for (o, r) in cam.offset_mm.iter_mut().zip(residual) {
-            *o = (*o + rate * (r - *o)).clamp(-MAX_OFFSET_MM, MAX_OFFSET_MM);
-        }
-        // Only differences between cameras can be seen: keep the learned offsets centred on zero.
-        let learned: Vec<u8> = self.cameras.iter().filter(|(_, c)| c.offset_samples > 0).map(|(id, _)| *id).collect();
-        if learned.len() < 2 {
+    /// One sample of camera `a`'s detections minus camera `b`'s of the same robot: the two offsets move
+    /// apart or together by what their difference misses, half each, so their sum (and the mean of all
+    /// offsets, which no camera pair can see) stays zero. The first samples of a pair are averaged.
+    fn learn_offset(&mut self, a: u8, b: u8, difference_mm: [f64; 2]) {
+        let (Some(oa), Some(ob)) =
+            (self.cameras.get(&a).map(|c| c.offset_mm), self.cameras.get(&b).map(|c| c.offset_mm))
+        else {
             return;
+        };
+        let samples = self.offset_pair_samples.entry((a.min(b), a.max(b))).or_default();
+        *samples += 1;
+        let rate = (1.0 / *samples as f64).max(self.config.offset_rate);
+        let mut step = [0.0; 2];
+        for k in 0..2 {
+            let missed = difference_mm[k] - (oa[k] - ob[k]);
+            step[k] = rate * missed / 2.0;
         }
-        let n = learned.len() as f64;
-        let mean = learned.iter().fold([0.0, 0.0], |acc, id| {
-            let o = self.cameras[id].offset_mm;
-            [acc[0] + o[0] / n, acc[1] + o[1] / n]
-        });
-        for id in learned {
-            if let Some(c) = self.cameras.get_mut(&id) {
-                c.offset_mm = [c.offset_mm[0] - mean[0], c.offset_mm[1] - mean[1]];
+        for (id, sign) in [(a, 1.0), (b, -1.0)] {
+            if let Some(cam) = self.cameras.get_mut(&id) {
+                for k in 0..2 {
+                    cam.offset_mm[k] = (cam.offset_mm[k] + sign * step[k]).clamp(-MAX_OFFSET_MM, MAX_OFFSET_MM);
+                }
             }
         }
     }
@@ -668,6 +682,7 @@ impl Tracker {
             y: self.robot_axis(t, p.last.2, vy),
             heading: AxisFilter::new(t, p.heading_rad, 0.0, c.robot_heading_sigma_rad, 3.0, true),
             camera_seen_ns: BTreeMap::new(),
+            raw_seen: BTreeMap::new(),
             relocation: None,
         };
         if self.recording {

@@ -191,6 +191,43 @@ fn seam_crossing_with_camera_offset_has_no_jump() {
     assert!(worst <= 5.0, "largest step of the error {worst:.2} mm");
 }
 
+/// Cameras with no offset are learned to have none: a robot that starts, stops and turns back in the
+/// overlap of cameras 0 and 1 (its filter lagging each change) while another stands where cameras 2
+/// and 3 overlap teaches no offset between the pairs.
+#[test]
+fn cameras_without_an_offset_learn_none() {
+    let mut w = world();
+    let mut rng = SeededRng::new(4, 7);
+    let (mut x, mut vx, mut k, mut worst) = (0.0f64, 0.0f64, 0u32, 0.0f64);
+    for step in 0..1200u32 {
+        let dt = FRAME_NS as f64 * 1e-9;
+        // Half a second of each: standing, 780 mm/s one way (reached at 8 m/s²), the other way.
+        vx = match (step / 30) % 4 {
+            0 | 2 => 0.0,
+            1 => (vx + 8000.0 * dt).min(780.0),
+            _ => (vx - 8000.0 * dt).max(-780.0),
+        };
+        x += vx * dt;
+        for cam in [0u8, 1, 2, 3] {
+            let (id, at) = if cam < 2 { (0, x - 1000.0) } else { (1, 1000.0) };
+            let robots = vec![robot(Team::Blue, id, at + rng.gaussian(1.3), 200.0 + rng.gaussian(1.3), 0.0)];
+            let mut d = frame(cam, k, robots, vec![]);
+            d.capture_ns = TimeNs(i64::from(step) * FRAME_NS);
+            k += 1;
+            w.on_detections(&d);
+        }
+        // After the first two seconds, when the first samples' average has given way to the slow rate.
+        for (_, o) in w.tracker().camera_offsets_mm().filter(|_| step >= 120) {
+            worst = worst.max(libm::hypot(o[0], o[1]));
+        }
+    }
+    assert!(
+        worst < 0.4,
+        "largest offset learned {worst:.2} mm: {:?}",
+        w.tracker().camera_offsets_mm().collect::<Vec<_>>()
+    );
+}
+
 /// A rolling ball is predicted to slow down at the rolling deceleration, not glide on.
 #[test]
 fn rolling_ball_prediction_decelerates() {
