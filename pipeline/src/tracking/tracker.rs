@@ -658,15 +658,12 @@ impl Tracker {
         let samples = self.offset_pair_samples.entry((a.min(b), a.max(b))).or_default();
         *samples += 1;
         let rate = (1.0 / *samples as f64).max(self.config.offset_rate);
-        let mut step = [0.0; 2];
-        for k in 0..2 {
-            let missed = difference_mm[k] - (oa[k] - ob[k]);
-            step[k] = rate * missed / 2.0;
-        }
+        let step = |k: usize| rate * (difference_mm[k] - (oa[k] - ob[k])) / 2.0;
+        let step = [step(0), step(1)];
         for (id, sign) in [(a, 1.0), (b, -1.0)] {
             if let Some(cam) = self.cameras.get_mut(&id) {
-                for k in 0..2 {
-                    cam.offset_mm[k] = (cam.offset_mm[k] + sign * step[k]).clamp(-MAX_OFFSET_MM, MAX_OFFSET_MM);
+                for (o, s) in cam.offset_mm.iter_mut().zip(step) {
+                    *o = (*o + sign * s).clamp(-MAX_OFFSET_MM, MAX_OFFSET_MM);
                 }
             }
         }
