@@ -265,7 +265,7 @@ struct CameraState {
     /// Frame numbers recently seen, for deduplication (bounded).
     recent_seqs: BTreeSet<u32>,
     seq_order: std::collections::VecDeque<u32>,
-    /// This camera's detections sit this far from the fused world, millimetres.
+    /// This camera's detections sit this far from the other cameras' (their offsets sum to zero), millimetres.
     offset_mm: [f64; 2],
     /// A capture time far ahead of everything, waiting for a second frame to confirm it.
     leap_ns: Option<TimeNs>,
@@ -369,7 +369,8 @@ impl Tracker {
         self.cameras.iter().filter_map(|(id, c)| c.last_capture_ns.map(|t| (*id, t)))
     }
 
-    /// Each camera's learned offset (its detections minus the fused world), millimetres, by camera id.
+    /// Each camera's learned offset (its detections against the other cameras'; the offsets sum to zero),
+    /// millimetres, by camera id.
     pub fn camera_offsets_mm(&self) -> impl Iterator<Item = (u8, [f64; 2])> + '_ {
         self.cameras.iter().map(|(id, c)| (*id, c.offset_mm))
     }
