@@ -19,7 +19,10 @@
 
 use crate::ai::{Ai, AiConfig, Intent};
 use crate::geom::{Vec2, wrap_angle};
-use crate::planning::{DefenceAreas, ErrtConfig, ErrtPlanner, MotionLimits, Obstacle, PlanRequest, velocity_towards};
+use crate::planning::{
+    DefenceAreas, ErrtConfig, ErrtPlanner, KeepOutBox, MotionLimits, Obstacle, PlanRequest, brake_short_of,
+    velocity_towards,
+};
 use crate::vision::Vision;
 use crate::world::{WorldConfig, WorldModel};
 use crate::{
@@ -39,6 +42,11 @@ const FOLLOW_TARGET_WITHIN_MM: f64 = 1500.0;
 const RAMP_TRUST_MM_PER_S: f64 = 600.0;
 /// Speed per millimetre left to go near the end of a path, for the same reason.
 const POSITION_GAIN_PER_S: f64 = 6.0;
+/// How far beyond touching a defence area a field robot's momentum is stopped, millimetres.
+const DEFENCE_AREA_CLEARANCE_MM: f64 = 25.0;
+/// From a tick to its command moving the robot, seconds: in the simulator a robot's velocity
+/// trails the commands by some two intervals.
+const COMMAND_TAKES_EFFECT_S: f64 = 0.07;
 
 /// Everything that sets how the team plays.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -347,6 +355,16 @@ impl Pipeline {
                 (vx, vy) = (vx * k, vy * k);
             }
         }
+        if intent.avoid_defence_areas {
+            // From where the robot will be when this command takes effect: until then it goes on
+            // as it goes now.
+            let ahead = here + Vec2::new(measured.0, measured.1) * COMMAND_TAKES_EFFECT_S;
+            let ahead = if ahead.is_finite() { ahead } else { here };
+            for side in [Side::Negative, Side::Positive] {
+                let keep_out = defence_area_keep_out(&self.config.ai.field, side, self.config.ai.robot.radius_mm);
+                (vx, vy) = brake_short_of(&keep_out, ahead.point(), (vx, vy), limits.max_accel_mm_per_s2, dt_s);
+            }
+        }
         let omega = self.turn_rate(wrap_angle(intent.face_rad - me.heading_rad));
         // Into the robot's frame at the middle of the interval, as it turns while it drives.
         let mid_heading = me.heading_rad + omega * dt_s * 0.5;
@@ -372,6 +390,20 @@ impl Pipeline {
         let braking = libm::sqrt(2.0 * alpha * 0.8 * error_rad.abs());
         (error_rad.abs() * TURN_GAIN_PER_S).min(braking).min(w_max) * error_rad.signum()
     }
+}
+
+/// Where a field robot's centre must not be: the defence area on `side` (on to the walls behind
+/// the goal line) grown by the robot's radius, since a robot partly inside may not touch the
+/// ball, and by a little more for what vision's lag hides.
+fn defence_area_keep_out(field: &FieldGeometry, side: Side, robot_radius_mm: f64) -> KeepOutBox {
+    let grow_mm = robot_radius_mm + DEFENCE_AREA_CLEARANCE_MM;
+    let (line, front) = (field.half_length_mm() + field.boundary_mm, field.half_length_mm() - field.defence_depth_mm);
+    let (min_x_mm, max_x_mm) = match side {
+        Side::Positive => (front - grow_mm, line),
+        Side::Negative => (-line, -front + grow_mm),
+    };
+    let half_w = field.defence_width_mm / 2.0 + grow_mm;
+    KeepOutBox { min_x_mm, min_y_mm: -half_w, max_x_mm, max_y_mm: half_w }
 }
 
 #[cfg(test)]
@@ -449,6 +481,49 @@ mod tests {
                 assert!(libm::hypot(c.forward_mm_per_s, c.left_mm_per_s) <= 3000.0 + 1e-6);
             }
         }
+    }
+
+    /// A field robot racing at a defence area after a target inside it (a ball rolling in) is
+    /// told to brake so that it stops before touching the area; the goalie is not held back.
+    #[test]
+    fn a_field_robot_is_braked_short_of_a_defence_area() {
+        let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
+        let f = brain.config.ai.field.clone();
+        let front_x = f.half_length_mm() - f.defence_depth_mm;
+        let me = RobotState {
+            team: Team::Blue,
+            robot_id: 1,
+            x_mm: front_x - 500.0,
+            y_mm: 0.0,
+            heading_rad: 0.0,
+            vx_mm_per_s: 2000.0,
+            vy_mm_per_s: 0.0,
+            omega_rad_per_s: 0.0,
+            position_sigma_mm: 1.0,
+            heading_sigma_rad: 0.01,
+            age_ns: TimeNs::ZERO,
+            seen_by_cameras: vec![0],
+        };
+        let world = WorldState {
+            now_ns: TimeNs::ZERO,
+            robots: vec![me.clone()],
+            ball: None,
+            possession: crate::Possession::Free,
+            stale_camera_ids: vec![],
+        };
+        let mut intent = Intent::halt(1, Vec2::new(front_x + 300.0, 0.0), 0.0);
+        (intent.halt, intent.direct, intent.max_speed_mm_per_s) = (false, true, 2500.0);
+        intent.target_vel = Vec2::new(1500.0, 0.0);
+        let field_vx = |c: &RobotCommand| c.forward_mm_per_s; // heading 0: forward is +x
+        let field_player = brain.command_for(&intent, &me, &world);
+        // Where the robot is when the command acts, and the stop that must fit before the area.
+        let ahead_mm = front_x - 500.0 + 2000.0 * COMMAND_TAKES_EFFECT_S;
+        let gap_mm = front_x - brain.config.ai.robot.radius_mm - DEFENCE_AREA_CLEARANCE_MM - ahead_mm;
+        let (v, a, dt) = (field_vx(&field_player), brain.config.motion.max_accel_mm_per_s2, 1.0 / 30.0);
+        assert!(v > 0.0 && v * dt + v * v / (2.0 * a) <= gap_mm + 1e-6, "v {v} gap {gap_mm}");
+        intent.avoid_defence_areas = false;
+        let goalie = brain.command_for(&intent, &me, &world);
+        assert!(field_vx(&goalie) > v + 100.0, "goalie {} field player {v}", field_vx(&goalie));
     }
 
     /// The same inputs give the same outputs, field for field (the determinism contract).

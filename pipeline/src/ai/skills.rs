@@ -4,6 +4,7 @@
 
 use super::Ctx;
 use super::eval::{Shot, ball_after, best_shot, travel_time_s};
+use crate::Side;
 use crate::geom::{Vec2, wrap_angle};
 
 /// What one robot is to do this tick, before path planning.
@@ -212,7 +213,14 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
     let mut intent = Intent::go_to(ctx, id, behind, face, "approach");
     intent.avoid_ball_mm = if behind_ball && lateral < 150.0 { 0.0 } else { g.radius_mm + 60.0 };
     intent.dribble = to_ball.norm() < 400.0;
-    intent.target_vel = ctx.ball_vel;
+    // Moving with the ball, unless the spot behind it is in a defence area: the spot the robot
+    // is sent to instead stays put, and the ball's velocity added to the command would carry the
+    // robot after the ball into the area.
+    let f = &ctx.cfg.field;
+    if ![Side::Negative, Side::Positive].into_iter().any(|s| f.near_defence_area(s, behind.point(), g.radius_mm + 70.0))
+    {
+        intent.target_vel = ctx.ball_vel;
+    }
     intent
 }
 

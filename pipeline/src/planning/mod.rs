@@ -37,7 +37,7 @@ mod scene;
 mod tree;
 
 pub use errt::{ErrtPlanner, RrtPlanner, smooth_path};
-pub use motion::{MotionLimits, velocity_towards};
+pub use motion::{KeepOutBox, MotionLimits, brake_short_of, velocity_towards};
 pub use optimal::optimal_path;
 pub use scene::Scene;
 

@@ -104,6 +104,64 @@ pub fn velocity_towards(
     (current.0 + px + along * ux, current.1 + py + along * uy)
 }
 
+/// An axis-aligned box the robot's centre must stay out of, field frame, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepOutBox {
+    /// Smallest x.
+    pub min_x_mm: f64,
+    /// Smallest y.
+    pub min_y_mm: f64,
+    /// Largest x.
+    pub max_x_mm: f64,
+    /// Largest y.
+    pub max_y_mm: f64,
+}
+
+/// `velocity_mm_per_s` (field frame) less as much of its speed towards `keep_out` as braking at
+/// `accel_mm_per_s2` could not take off before the box, the command being held for `dt_s` first
+/// (the rule of the stop at a path's end). Speed along or away from the box is kept; from inside
+/// it, no speed further in is left. A path may run close by the box while the robot's momentum
+/// would carry it in: this is the last word before the command leaves. Bad input (NaN) gives the
+/// velocity unchanged.
+pub fn brake_short_of(
+    keep_out: &KeepOutBox,
+    pos: Point2Mm,
+    velocity_mm_per_s: (f64, f64),
+    accel_mm_per_s2: f64,
+    dt_s: f64,
+) -> (f64, f64) {
+    let (vx, vy) = velocity_mm_per_s;
+    if !(pos.x_mm.is_finite() && pos.y_mm.is_finite() && vx.is_finite() && vy.is_finite()) {
+        return velocity_mm_per_s;
+    }
+    let b = keep_out;
+    let nearest = Point2Mm {
+        x_mm: pos.x_mm.clamp(b.min_x_mm, b.max_x_mm.max(b.min_x_mm)),
+        y_mm: pos.y_mm.clamp(b.min_y_mm, b.max_y_mm.max(b.min_y_mm)),
+    };
+    let gap_mm = distance_mm(pos, nearest);
+    // The outward direction: from the box's nearest point, or from inside to the nearest edge.
+    let ((nx, ny), allowed_mm_per_s) = if gap_mm > 0.0 {
+        let out = ((pos.x_mm - nearest.x_mm) / gap_mm, (pos.y_mm - nearest.y_mm) / gap_mm);
+        (out, stopping_speed(gap_mm, 0.0, accel_mm_per_s2.max(0.0), dt_s.max(0.0)))
+    } else {
+        let edges = [
+            (pos.x_mm - b.min_x_mm, (-1.0, 0.0)),
+            (b.max_x_mm - pos.x_mm, (1.0, 0.0)),
+            (pos.y_mm - b.min_y_mm, (0.0, -1.0)),
+            (b.max_y_mm - pos.y_mm, (0.0, 1.0)),
+        ];
+        let out = edges.iter().min_by(|a, b| a.0.total_cmp(&b.0)).map_or((0.0, 0.0), |e| e.1);
+        (out, 0.0)
+    };
+    let inward_mm_per_s = -(vx * nx + vy * ny);
+    if inward_mm_per_s <= allowed_mm_per_s {
+        return velocity_mm_per_s;
+    }
+    let cut = inward_mm_per_s - allowed_mm_per_s;
+    (vx + nx * cut, vy + ny * cut)
+}
+
 /// The highest speed held for `dt_s` after which braking at `accel` arrives `distance_mm` ahead
 /// at no more than `end_speed`: the root of `v² + 2·a·dt·v = end² + 2·a·d`.
 fn stopping_speed(distance_mm: f64, end_speed: f64, accel: f64, dt_s: f64) -> f64 {
@@ -181,6 +239,59 @@ mod tests {
             prop_assert!(cmd.0.is_finite() && cmd.1.is_finite());
             prop_assert!(libm::hypot(cmd.0 - v.0, cmd.1 - v.1) <= limits.max_accel_mm_per_s2 * dt_s * (1.0 + 1e-9));
             prop_assert!(libm::hypot(cmd.0, cmd.1) <= limits.max_speed_mm_per_s * (1.0 + 1e-9));
+        }
+    }
+
+    proptest! {
+        /// Outside the box, what is left of the speed towards it can still be braked away before
+        /// it; the speed across that direction is untouched, and nothing speeds up.
+        #[test]
+        fn braking_short_of_a_box_leaves_a_stoppable_speed(
+            x in -3000.0f64..3000.0, y in -3000.0f64..3000.0,
+            speed in 0.0f64..3000.0, heading in 0.0f64..6.3, dt_s in 0.001f64..0.1,
+        ) {
+            let b = KeepOutBox { min_x_mm: -500.0, min_y_mm: -800.0, max_x_mm: 700.0, max_y_mm: 400.0 };
+            let (accel, pos) = (3000.0, point(x, y));
+            let v = (speed * libm::cos(heading), speed * libm::sin(heading));
+            let cmd = brake_short_of(&b, pos, v, accel, dt_s);
+            prop_assert!(cmd.0.is_finite() && cmd.1.is_finite());
+            prop_assert!(libm::hypot(cmd.0, cmd.1) <= speed * (1.0 + 1e-9) + 1e-9);
+            let nearest = point(x.clamp(b.min_x_mm, b.max_x_mm), y.clamp(b.min_y_mm, b.max_y_mm));
+            let gap = distance_mm(pos, nearest);
+            if gap > 1e-6 {
+                let n = ((x - nearest.x_mm) / gap, (y - nearest.y_mm) / gap);
+                let inward = (-(cmd.0 * n.0 + cmd.1 * n.1)).max(0.0);
+                prop_assert!(inward * dt_s + inward * inward / (2.0 * accel) <= gap * (1.0 + 1e-9) + 1e-9);
+                let across = |v: (f64, f64)| v.0 * n.1 - v.1 * n.0;
+                prop_assert!((across(cmd) - across(v)).abs() < 1e-6);
+            }
+        }
+    }
+
+    /// A robot sent at top speed to a point inside a box stops short of the box, and one that
+    /// starts inside gets no further from the box's nearest edge.
+    #[test]
+    fn a_robot_driving_at_a_box_stops_before_it() {
+        let limits = MotionLimits { max_accel_mm_per_s2: 3000.0, ..MotionLimits::default() };
+        let b = KeepOutBox { min_x_mm: 2500.0, min_y_mm: -500.0, max_x_mm: 3500.0, max_y_mm: 500.0 };
+        let dt_s = 1.0 / 30.0;
+        for start in [point(0.0, 0.0), point(0.0, -1500.0), point(2600.0, 450.0)] {
+            let (mut at, mut v) = (start, (0.0, 0.0));
+            let depth = |p: Point2Mm| {
+                (p.x_mm - b.min_x_mm).min(b.max_x_mm - p.x_mm).min(p.y_mm - b.min_y_mm).min(b.max_y_mm - p.y_mm)
+            };
+            let start_depth = depth(start);
+            for _ in 0..150 {
+                let path = [at, point(3000.0, 0.0)];
+                v = brake_short_of(&b, at, velocity_towards(&path, v, &limits, dt_s), 3000.0, dt_s);
+                at = point(at.x_mm + v.0 * dt_s, at.y_mm + v.1 * dt_s);
+                let inside = at.x_mm > b.min_x_mm && at.y_mm.abs() < b.max_y_mm;
+                if start.x_mm < b.min_x_mm {
+                    assert!(!inside, "from {start:?} into the box at {at:?}");
+                } else {
+                    assert!(depth(at) <= start_depth + 1e-9, "deeper in the box at {at:?}");
+                }
+            }
         }
     }
 
