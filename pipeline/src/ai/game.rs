@@ -80,6 +80,8 @@ pub struct GameTracker {
     restart_ball: Option<Vec2>,
     /// Where the referee put the ball for that restart: play runs once the ball has left both.
     restart_spot: Option<Vec2>,
+    /// The tracked ball has lain still or reached the restart spot since the restart was allowed.
+    restart_settled: bool,
     /// The stop is before a kick-off (after a goal, at half time): robots go home during it.
     /// Only a goal or a stop sets it, and every other command clears it.
     kickoff_next: bool,
@@ -103,6 +105,7 @@ impl GameTracker {
             stage: GameState::PreGame,
             restart_ball: None,
             restart_spot: None,
+            restart_settled: false,
             kickoff_next: false,
             placed_ball: None,
             last_command_seq: None,
@@ -180,6 +183,7 @@ impl GameTracker {
             _ => None,
         };
         self.restart_ball = self.restart_spot;
+        self.restart_settled = false;
     }
 
     /// Takes the ball's position and speed at a tick: a taken restart turns into play.
@@ -192,6 +196,15 @@ impl GameTracker {
             return;
         }
         let Some(ball) = ball else { return };
+        // A ball that rolls on far from the spot has not been put there yet, or the track has not
+        // caught up with the placement: it is where the ball was, not a restart taken.
+        if !self.restart_settled {
+            let at_spot = self.restart_spot.is_some_and(|s| s.dist(ball) <= IN_PLAY_AFTER_MM);
+            if !(at_spot || speed_mm_per_s < PLAYED_BALL_MM_PER_S) {
+                return;
+            }
+            self.restart_settled = true;
+        }
         let Some(at) = self.restart_ball else {
             self.restart_ball = Some(ball);
             return;
@@ -270,6 +283,26 @@ mod tests {
         }
         assert_eq!(g.phase(), Phase::FreeKick { ours: false });
         g.on_ball(Some(lying + Vec2::new(-80.0, 0.0)), 2000.0);
+        assert_eq!(g.phase(), Phase::Running);
+    }
+
+    /// A tracked ball still rolling where it was when the referee put it on the centre spot is not
+    /// a kick-off taken: play runs once the ball is on the spot and leaves it.
+    #[test]
+    fn a_ball_rolling_before_the_placement_is_not_in_play() {
+        let mut g = GameTracker::new(Team::Blue, Side::Negative);
+        let mut stop = update(RefereeCommand::Stop, GameState::FirstHalf);
+        stop.designated_position = Some(crate::Point2Mm { x_mm: 0.0, y_mm: 0.0 });
+        g.on_referee(&stop);
+        g.on_referee(&update(RefereeCommand::PrepareKickoff(Team::Yellow), GameState::FirstHalf));
+        g.on_referee(&update(RefereeCommand::NormalStart, GameState::FirstHalf));
+        for k in 0..5 {
+            g.on_ball(Some(Vec2::new(-2500.0 - 40.0 * f64::from(k), -600.0)), 1300.0);
+        }
+        assert_eq!(g.phase(), Phase::Kickoff { ours: false });
+        g.on_ball(Some(Vec2::new(1.0, -1.0)), 20.0);
+        assert_eq!(g.phase(), Phase::Kickoff { ours: false });
+        g.on_ball(Some(Vec2::new(90.0, 0.0)), 1500.0);
         assert_eq!(g.phase(), Phase::Running);
     }
 

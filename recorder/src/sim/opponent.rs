@@ -81,12 +81,12 @@ pub fn plan(
                     if matches!(play, PlayState::Kickoff(_)) {
                         attack(r, ball, their_goal, physics, f64::INFINITY, true)
                     } else {
-                        go_to(
-                            r,
-                            ball + (ball - their_goal).unit() * (spec.radius_mm + 120.0),
-                            (their_goal - ball).angle(),
-                            spec.max_speed_mm_per_s,
-                        )
+                        let behind = ball + (ball - their_goal).unit() * (spec.radius_mm + 120.0);
+                        // Round the ball, not through it: a ball knocked before the start is a
+                        // kick-off taken early, and it rolls into the other team's robots.
+                        let clearance = spec.radius_mm + physics.ball_spec.radius_mm + 60.0;
+                        let target = round_the_ball(r.pos, ball, behind, clearance);
+                        go_to(r, target, (their_goal - ball).angle(), spec.max_speed_mm_per_s)
                     }
                 } else {
                     // Own half, outside the centre circle.
@@ -158,6 +158,31 @@ fn keep_out_of_defence_areas(r: &RobotBody, mut cmd: DriveCommand, physics: &Phy
         cmd.left_mm_per_s = v.y;
     }
     cmd
+}
+
+/// The next point on the way from `from` to `to` that keeps `clearance_mm` from `ball`: `to`
+/// itself when the straight line does; else, from further out, the point where the line from
+/// `from` touches a circle a little wider than the clearance, and on that circle a point a step
+/// further round it (the shorter way to `to`).
+fn round_the_ball(from: V2, ball: V2, to: V2, clearance_mm: f64) -> V2 {
+    let leg = to - from;
+    let along = if leg.norm2() > 0.0 { ((ball - from).dot(leg) / leg.norm2()).clamp(0.0, 1.0) } else { 0.0 };
+    if (from + leg * along).dist(ball) >= clearance_mm {
+        return to;
+    }
+    let circle_mm = clearance_mm * 1.25;
+    let (out, r) = ((from - ball).unit(), from.dist(ball));
+    let at_rad = out.angle();
+    let turn = wrap_angle((to - ball).angle() - at_rad);
+    let sign = if turn >= 0.0 { 1.0 } else { -1.0 };
+    if r > circle_mm * 1.02 {
+        let touch_rad = (circle_mm / r).acos();
+        return ball + V2::from_angle(at_rad + sign * touch_rad) * circle_mm;
+    }
+    // On the circle: round it, pulled back onto it from either side.
+    let along_circle = V2::new(-out.y, out.x) * sign;
+    let back_onto = out * ((circle_mm - r) / (0.1 * circle_mm));
+    from + (along_circle + back_onto).unit() * 200.0
 }
 
 /// Drives towards `target` (field frame) facing `face_rad`, slowing to stop there.
@@ -322,4 +347,26 @@ fn support_spot(r: &RobotBody, ball: V2, their_goal: V2, half_width: f64) -> V2 
     let spot = ball + forward * 900.0 + forward.rotate(std::f64::consts::FRAC_PI_2) * (lane * 1000.0);
     let edge = (half_width - 200.0).max(0.0);
     V2::new(spot.x, spot.y.clamp(-edge, edge))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Walking the way round the ball step by step never comes closer than the clearance, and a
+    /// clear straight line is taken as it is.
+    #[test]
+    fn the_way_round_the_ball_keeps_clear_of_it() {
+        let (ball, to, clearance) = (V2::new(0.0, 0.0), V2::new(-210.0, 0.0), 170.0);
+        assert_eq!(round_the_ball(V2::new(-900.0, 300.0), ball, to, clearance), to);
+        for start in [V2::new(600.0, 0.0), V2::new(400.0, -50.0), V2::new(250.0, 200.0)] {
+            let mut at = start;
+            for _ in 0..400 {
+                let next = round_the_ball(at, ball, to, clearance);
+                at = at + (next - at).clamp_norm(10.0);
+                assert!(at.dist(ball) >= clearance - 1e-9, "from {start:?} at {at:?}");
+            }
+            assert!(at.dist(to) < 1e-6, "from {start:?} ends at {at:?}");
+        }
+    }
 }
