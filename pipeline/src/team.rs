@@ -44,6 +44,8 @@ const RAMP_TRUST_MM_PER_S: f64 = 600.0;
 const POSITION_GAIN_PER_S: f64 = 6.0;
 /// How far beyond touching a defence area a field robot's momentum is stopped, millimetres.
 const DEFENCE_AREA_CLEARANCE_MM: f64 = 25.0;
+/// The least speed at which a field robot found inside a defence area's keep-out leaves it.
+const ESCAPE_AREA_MM_PER_S: f64 = 600.0;
 /// From a tick to its command moving the robot, seconds: in the simulator a robot's velocity
 /// trails the commands by some two intervals.
 const COMMAND_TAKES_EFFECT_S: f64 = 0.07;
@@ -362,7 +364,8 @@ impl Pipeline {
             let ahead = if ahead.is_finite() { ahead } else { here };
             for side in [Side::Negative, Side::Positive] {
                 let keep_out = defence_area_keep_out(&self.config.ai.field, side, self.config.ai.robot.radius_mm);
-                (vx, vy) = brake_short_of(&keep_out, ahead.point(), (vx, vy), limits.max_accel_mm_per_s2, dt_s);
+                let accel = limits.max_accel_mm_per_s2;
+                (vx, vy) = brake_short_of(&keep_out, ahead.point(), (vx, vy), accel, dt_s, ESCAPE_AREA_MM_PER_S);
             }
         }
         let omega = self.turn_rate(wrap_angle(intent.face_rad - me.heading_rad));
@@ -392,15 +395,16 @@ impl Pipeline {
     }
 }
 
-/// Where a field robot's centre must not be: the defence area on `side` (on to the walls behind
-/// the goal line) grown by the robot's radius, since a robot partly inside may not touch the
-/// ball, and by a little more for what vision's lag hides.
+/// Where a field robot's centre must not be: the defence area on `side` grown by the robot's
+/// radius, since a robot partly inside may not touch the ball, and by a little more for what
+/// vision's lag hides; and everything behind it, so that the way out of it never leads into the
+/// wall behind the goal.
 fn defence_area_keep_out(field: &FieldGeometry, side: Side, robot_radius_mm: f64) -> KeepOutBox {
     let grow_mm = robot_radius_mm + DEFENCE_AREA_CLEARANCE_MM;
-    let (line, front) = (field.half_length_mm() + field.boundary_mm, field.half_length_mm() - field.defence_depth_mm);
+    let front = field.half_length_mm() - field.defence_depth_mm;
     let (min_x_mm, max_x_mm) = match side {
-        Side::Positive => (front - grow_mm, line),
-        Side::Negative => (-line, -front + grow_mm),
+        Side::Positive => (front - grow_mm, f64::INFINITY),
+        Side::Negative => (f64::NEG_INFINITY, -front + grow_mm),
     };
     let half_w = field.defence_width_mm / 2.0 + grow_mm;
     KeepOutBox { min_x_mm, min_y_mm: -half_w, max_x_mm, max_y_mm: half_w }
@@ -524,6 +528,17 @@ mod tests {
         intent.avoid_defence_areas = false;
         let goalie = brain.command_for(&intent, &me, &world);
         assert!(field_vx(&goalie) > v + 100.0, "goalie {} field player {v}", field_vx(&goalie));
+    }
+
+    /// A field robot caught behind the goal line beside the goal leaves the keep-out sideways,
+    /// not into the wall behind it.
+    #[test]
+    fn the_way_out_from_behind_the_goal_is_sideways() {
+        let f = FieldGeometry::division_b();
+        let behind = crate::Point2Mm { x_mm: f.half_length_mm() + f.boundary_mm - 90.0, y_mm: -609.0 };
+        let keep_out = defence_area_keep_out(&f, Side::Positive, 90.0);
+        let (vx, vy) = brake_short_of(&keep_out, behind, (0.0, 0.0), 3000.0, 1.0 / 30.0, ESCAPE_AREA_MM_PER_S);
+        assert!(vx.abs() < 1e-9 && vy <= -ESCAPE_AREA_MM_PER_S + 1e-9, "({vx}, {vy})");
     }
 
     /// The same inputs give the same outputs, field for field (the determinism contract).

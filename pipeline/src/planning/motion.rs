@@ -119,16 +119,18 @@ pub struct KeepOutBox {
 
 /// `velocity_mm_per_s` (field frame) less as much of its speed towards `keep_out` as braking at
 /// `accel_mm_per_s2` could not take off before the box, the command being held for `dt_s` first
-/// (the rule of the stop at a path's end). Speed along or away from the box is kept; from inside
-/// it, no speed further in is left. A path may run close by the box while the robot's momentum
-/// would carry it in: this is the last word before the command leaves. Bad input (NaN) gives the
-/// velocity unchanged.
+/// (the rule of the stop at a path's end). Speed along or away from the box is kept. From inside
+/// it, the robot leaves by the nearest edge at `escape_mm_per_s` at least, whatever else it does:
+/// a robot pushed in must not stay to meet the ball there. A path may run close by the box while
+/// the robot's momentum would carry it in: this is the last word before the command leaves. Bad
+/// input (NaN) gives the velocity unchanged.
 pub fn brake_short_of(
     keep_out: &KeepOutBox,
     pos: Point2Mm,
     velocity_mm_per_s: (f64, f64),
     accel_mm_per_s2: f64,
     dt_s: f64,
+    escape_mm_per_s: f64,
 ) -> (f64, f64) {
     let (vx, vy) = velocity_mm_per_s;
     if !(pos.x_mm.is_finite() && pos.y_mm.is_finite() && vx.is_finite() && vy.is_finite()) {
@@ -152,7 +154,7 @@ pub fn brake_short_of(
             (b.max_y_mm - pos.y_mm, (0.0, 1.0)),
         ];
         let out = edges.iter().min_by(|a, b| a.0.total_cmp(&b.0)).map_or((0.0, 0.0), |e| e.1);
-        (out, 0.0)
+        (out, -escape_mm_per_s.max(0.0))
     };
     let inward_mm_per_s = -(vx * nx + vy * ny);
     if inward_mm_per_s <= allowed_mm_per_s {
@@ -253,12 +255,12 @@ mod tests {
             let b = KeepOutBox { min_x_mm: -500.0, min_y_mm: -800.0, max_x_mm: 700.0, max_y_mm: 400.0 };
             let (accel, pos) = (3000.0, point(x, y));
             let v = (speed * libm::cos(heading), speed * libm::sin(heading));
-            let cmd = brake_short_of(&b, pos, v, accel, dt_s);
+            let cmd = brake_short_of(&b, pos, v, accel, dt_s, 500.0);
             prop_assert!(cmd.0.is_finite() && cmd.1.is_finite());
-            prop_assert!(libm::hypot(cmd.0, cmd.1) <= speed * (1.0 + 1e-9) + 1e-9);
             let nearest = point(x.clamp(b.min_x_mm, b.max_x_mm), y.clamp(b.min_y_mm, b.max_y_mm));
             let gap = distance_mm(pos, nearest);
             if gap > 1e-6 {
+                prop_assert!(libm::hypot(cmd.0, cmd.1) <= speed * (1.0 + 1e-9) + 1e-9);
                 let n = ((x - nearest.x_mm) / gap, (y - nearest.y_mm) / gap);
                 let inward = (-(cmd.0 * n.0 + cmd.1 * n.1)).max(0.0);
                 prop_assert!(inward * dt_s + inward * inward / (2.0 * accel) <= gap * (1.0 + 1e-9) + 1e-9);
@@ -269,27 +271,21 @@ mod tests {
     }
 
     /// A robot sent at top speed to a point inside a box stops short of the box, and one that
-    /// starts inside gets no further from the box's nearest edge.
+    /// starts inside leaves it within a second and does not come back.
     #[test]
     fn a_robot_driving_at_a_box_stops_before_it() {
         let limits = MotionLimits { max_accel_mm_per_s2: 3000.0, ..MotionLimits::default() };
         let b = KeepOutBox { min_x_mm: 2500.0, min_y_mm: -500.0, max_x_mm: 3500.0, max_y_mm: 500.0 };
         let dt_s = 1.0 / 30.0;
-        for start in [point(0.0, 0.0), point(0.0, -1500.0), point(2600.0, 450.0)] {
+        for start in [point(0.0, 0.0), point(0.0, -1500.0), point(2600.0, 450.0), point(2900.0, 0.0)] {
             let (mut at, mut v) = (start, (0.0, 0.0));
-            let depth = |p: Point2Mm| {
-                (p.x_mm - b.min_x_mm).min(b.max_x_mm - p.x_mm).min(p.y_mm - b.min_y_mm).min(b.max_y_mm - p.y_mm)
-            };
-            let start_depth = depth(start);
-            for _ in 0..150 {
+            for step in 0..150 {
                 let path = [at, point(3000.0, 0.0)];
-                v = brake_short_of(&b, at, velocity_towards(&path, v, &limits, dt_s), 3000.0, dt_s);
+                v = brake_short_of(&b, at, velocity_towards(&path, v, &limits, dt_s), 3000.0, dt_s, 500.0);
                 at = point(at.x_mm + v.0 * dt_s, at.y_mm + v.1 * dt_s);
                 let inside = at.x_mm > b.min_x_mm && at.y_mm.abs() < b.max_y_mm;
-                if start.x_mm < b.min_x_mm {
-                    assert!(!inside, "from {start:?} into the box at {at:?}");
-                } else {
-                    assert!(depth(at) <= start_depth + 1e-9, "deeper in the box at {at:?}");
+                if start.x_mm < b.min_x_mm || step >= 30 {
+                    assert!(!inside, "from {start:?} in the box at {at:?} after {step} steps");
                 }
             }
         }
