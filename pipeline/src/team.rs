@@ -362,9 +362,9 @@ impl Pipeline {
             // as it goes now.
             let ahead = here + Vec2::new(measured.0, measured.1) * COMMAND_TAKES_EFFECT_S;
             let ahead = if ahead.is_finite() { ahead } else { here };
+            let accel = limits.max_accel_mm_per_s2;
             for side in [Side::Negative, Side::Positive] {
                 let keep_out = defence_area_keep_out(&self.config.ai.field, side, self.config.ai.robot.radius_mm);
-                let accel = limits.max_accel_mm_per_s2;
                 (vx, vy) = brake_short_of(&keep_out, ahead.point(), (vx, vy), accel, dt_s, ESCAPE_AREA_MM_PER_S);
             }
         }
