@@ -3,7 +3,7 @@
 //! beside it and renamed over it, so a failure never loses the old log; and
 //! what changed, message by message, for the commit message.
 
-use crate::diff::{Pairing, Side, Tolerances, TopicCheck};
+use crate::diff::{At, Pairing, Side, Tolerances, TopicCheck};
 use crate::{AnalyzerError, check::describe};
 use pipeline::{Team, TimeNs};
 use recorder::play::{Match, MatchSetup};
@@ -248,16 +248,13 @@ pub fn diff_logs(old: &Path, new: &Path) -> Result<Vec<TopicCheck>, AnalyzerErro
         let topic = recorder::topics::topic_of(&entry.message);
         let side_tick = &mut last_tick[usize::from(!from_old)];
         let at = match &entry.message {
-            pipeline::Message::CameraFrame(f) => format!("frame {}", f.frame_seq),
-            pipeline::Message::Detections(d) => format!("frame {}", d.frame_seq),
+            pipeline::Message::CameraFrame(f) => At::Frame(f.frame_seq),
+            pipeline::Message::Detections(d) => At::Frame(d.frame_seq),
             pipeline::Message::Tick(t) => {
                 *side_tick = Some(t.tick_seq);
-                format!("tick {}", t.tick_seq)
+                At::Tick(t.tick_seq)
             }
-            _ => match side_tick {
-                Some(seq) => format!("after tick {seq}"),
-                None => "before the first tick".into(),
-            },
+            _ => side_tick.map_or(At::BeforeFirstTick, At::AfterTick),
         };
         let side = Side { receive_ns: entry.receive_ns, at, message: entry.message };
         if from_old { pairing.old(&topic, side) } else { pairing.new_message(&topic, side) }

@@ -12,13 +12,14 @@
 //! which is the order the match recorded them in (the inputs that arrived
 //! during the millisecond ending at a tick, then the tick and its outputs).
 
-use crate::diff::{Pairing, Side, Tolerances, TopicCheck};
+use crate::diff::{At, Pairing, Side, Tolerances, TopicCheck};
 use crate::{AnalyzerError, Divergence};
 use pipeline::Family;
 use pipeline::vision::Vision;
 use pipeline::{Detections, Message, Pipeline, PipelineConfig, PipelineError, TimeNs};
 use recorder::{LOG_FORMAT_VERSION, LogEntry, LogMeta, LogReader, LogWriter, ReadOptions, RecorderError, Undecoded};
 use serde_json::Value;
+use std::borrow::Cow;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -326,9 +327,9 @@ pub fn check_log(
     };
     let (mut first_ns, mut last_ns, mut reported_ns) = (None, TimeNs::ZERO, TimeNs::ZERO);
     let mut last_tick_seq = None;
-    let new_output = |events: &mut Vec<Event>, entry: LogEntry, at: String| {
+    let new_output = |events: &mut Vec<Event>, entry: LogEntry, at: At| {
         write(&entry)?;
-        let topic = recorder::topics::topic_of(&entry.message);
+        let topic = topic_of(&entry.message);
         events.push(Event::New(topic, Side { receive_ns: entry.receive_ns, at, message: entry.message }));
         Ok::<(), AnalyzerError>(())
     };
@@ -360,9 +361,7 @@ pub fn check_log(
                         Item::Entry(entry) => entry,
                         Item::Output(recorded) => {
                             let receive_ns = recorded.receive_ns();
-                            let at = last_tick_seq
-                                .map(|s| format!("tick {s}"))
-                                .unwrap_or_else(|| "before the first tick".into());
+                            let at = last_tick_seq.map_or(At::BeforeFirstTick, At::Tick);
                             events.push(Event::OldUndecoded(
                                 recorder::topics::fixed_topic(recorded.family()),
                                 at,
@@ -390,14 +389,14 @@ pub fn check_log(
                             write(&entry)?;
                             last_tick_seq = Some(tick.tick_seq);
                             let out = pipeline.tick(tick);
-                            let at = format!("tick {}", tick.tick_seq);
+                            let at = At::Tick(tick.tick_seq);
                             for message in [
                                 Message::World(out.world),
                                 Message::Decision(out.decision),
                                 Message::Commands(out.commands),
                                 Message::Radio(out.radio),
                             ] {
-                                new_output(&mut events, LogEntry::at(receive_ns, message), at.clone())?;
+                                new_output(&mut events, LogEntry::at(receive_ns, message), at)?;
                             }
                         }
                         Message::Referee(update) => {
@@ -416,7 +415,7 @@ pub fn check_log(
                                 }
                                 None => pipeline.on_frame(frame),
                             };
-                            let at = format!("frame {}", frame.frame_seq);
+                            let at = At::Frame(frame.frame_seq);
                             write(&entry)?;
                             match made {
                                 Ok(d) => {
@@ -432,15 +431,13 @@ pub fn check_log(
                             write(&entry)?;
                         }
                         Message::Detections(d) => {
-                            let topic = recorder::topics::topic_of(&entry.message);
-                            let at = format!("frame {}", d.frame_seq);
+                            let topic = topic_of(&entry.message);
+                            let at = At::Frame(d.frame_seq);
                             events.push(Event::Old(topic, Side { receive_ns, at, message: entry.message }));
                         }
                         Message::World(_) | Message::Decision(_) | Message::Commands(_) | Message::Radio(_) => {
-                            let topic = recorder::topics::topic_of(&entry.message);
-                            let at = last_tick_seq
-                                .map(|s| format!("tick {s}"))
-                                .unwrap_or_else(|| "before the first tick".into());
+                            let topic = topic_of(&entry.message);
+                            let at = last_tick_seq.map_or(At::BeforeFirstTick, At::Tick);
                             events.push(Event::Old(topic, Side { receive_ns, at, message: entry.message }));
                         }
                         Message::SimTruth(_) => write(&entry)?,
@@ -487,9 +484,17 @@ pub fn check_log(
 
 /// What the comparison is handed, in order: new outputs and recorded ones, decoded or not yet.
 enum Event {
-    New(String, Side),
-    Old(String, Side),
-    OldUndecoded(&'static str, String, Undecoded),
+    New(Cow<'static, str>, Side),
+    Old(Cow<'static, str>, Side),
+    OldUndecoded(&'static str, At, Undecoded),
+}
+
+/// A message's topic, made up only for a camera's.
+fn topic_of(message: &Message) -> Cow<'static, str> {
+    match message.camera_id() {
+        Some(_) => Cow::Owned(recorder::topics::topic_of(message)),
+        None => Cow::Borrowed(recorder::topics::fixed_topic(message.family())),
+    }
 }
 
 /// Pairs and compares the outputs as they come; stops at a recorded output that does not decode.

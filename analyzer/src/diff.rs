@@ -200,12 +200,32 @@ impl Walk<'_> {
     }
 }
 
+/// Where in the match a message belongs, written out only for a divergence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum At {
+    BeforeFirstTick,
+    Tick(u64),
+    AfterTick(u64),
+    Frame(u32),
+}
+
+impl std::fmt::Display for At {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            At::BeforeFirstTick => write!(f, "before the first tick"),
+            At::Tick(seq) => write!(f, "tick {seq}"),
+            At::AfterTick(seq) => write!(f, "after tick {seq}"),
+            At::Frame(seq) => write!(f, "frame {seq}"),
+        }
+    }
+}
+
 /// One side's message waiting for its partner.
 #[derive(Debug, Clone)]
 pub(crate) struct Side {
     pub(crate) receive_ns: TimeNs,
     /// `tick 12`, `frame 40`: where in the match it belongs.
-    pub(crate) at: String,
+    pub(crate) at: At,
     pub(crate) message: Message,
 }
 
@@ -289,7 +309,7 @@ impl<'a> Pairing<'a> {
     /// bytes recorded, the two decode alike (JSON floats round trip exactly), so they agree and the
     /// recorded one is never decoded; otherwise it is decoded and compared as [`Pairing::old`] does.
     /// A payload that does not decode is an error here, as it is to the reader's `decode`.
-    pub(crate) fn old_undecoded(&mut self, topic: &str, at: String, recorded: Undecoded) -> Result<(), RecorderError> {
+    pub(crate) fn old_undecoded(&mut self, topic: &str, at: At, recorded: Undecoded) -> Result<(), RecorderError> {
         self.lane(topic);
         let (lanes, encoded) = (&mut self.lanes, &mut self.encoded);
         let lane = lanes.get_mut(topic).expect("made above");
@@ -329,8 +349,12 @@ impl<'a> Pairing<'a> {
             if let Some(field) = first_difference(&old.message, &new.message, tolerances) {
                 lane.check.differing += 1;
                 if lane.check.first.is_none() {
-                    lane.check.first =
-                        Some(Divergence { kind: "differs", receive_ns: old.receive_ns.0, at: old.at, field });
+                    lane.check.first = Some(Divergence {
+                        kind: "differs",
+                        receive_ns: old.receive_ns.0,
+                        at: old.at.to_string(),
+                        field,
+                    });
                 }
             }
         }
@@ -364,7 +388,8 @@ impl<'a> Pairing<'a> {
                         } else {
                             FieldDiff { path: String::new(), old: None, new: value }
                         };
-                        check.first = Some(Divergence { kind, receive_ns: s.receive_ns.0, at: s.at.clone(), field });
+                        check.first =
+                            Some(Divergence { kind, receive_ns: s.receive_ns.0, at: s.at.to_string(), field });
                     }
                 }
                 check

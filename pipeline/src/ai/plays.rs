@@ -184,42 +184,113 @@ fn goal_coverage(ctx: &Ctx, blockers: &[Vec2]) -> f64 {
 
 /// Spots where a team mate could take a pass and shoot, best first, at
 /// least 1.2 m apart, near last tick's spots where they are as good.
+///
+/// The spots are a grid over the field, each scored by its shot, its distance
+/// from the ball, its pass lane and the room around it. The shot is most of the
+/// work, and most spots are never chosen: each spot is first scored as if its
+/// shot were wide open (its open share is at most 1, and rounding keeps the
+/// product no larger), and the spots are taken best first from a heap in which
+/// a spot's true score replaces that bound once it comes to the top. The
+/// result is the very list a full sort of the true scores would give.
 fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
     let Some(ball) = ctx.ball else { return vec![] };
     let f = &ctx.cfg.field;
     let s = (ctx.their_goal.x).signum();
     let others: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
     let blockers = skills::shot_blockers(ctx, None);
-    let mut candidates = Vec::with_capacity(56);
+    let mut heap = std::collections::BinaryHeap::with_capacity(56);
     for xi in 0..8 {
         for yi in 0..7 {
             let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
             let y = (-0.8 + 1.6 * f64::from(yi) / 6.0) * f.half_width_mm();
             let spot = ctx.legal_spot(Vec2::new(x, y));
             let d_ball = spot.dist(ball);
+            let far_enough = d_ball > 700.0;
+            if !far_enough {
+                continue; // too near the ball to be chosen, whatever its score
+            }
             let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
             let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
             let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
             let free = (crowd / 600.0).clamp(0.2, 1.0);
-            let mut q = shot_quality_among(ctx, spot, &blockers) * reach * (0.3 + 0.7 * lane) * free;
-            if mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0) {
-                q += 0.03;
-            }
-            candidates.push((spot, q));
+            let spot_score = SpotScore {
+                distance_factor: libm::exp(-spot.dist(ctx.their_goal) / 3500.0),
+                rest: [reach, 0.3 + 0.7 * lane, free],
+                near_last: mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0),
+            };
+            heap.push(Scored { spot, q: spot_score.with_open_share(1.0), score: Some(spot_score) });
         }
     }
-    candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.x.total_cmp(&b.0.x)).then(a.0.y.total_cmp(&b.0.y)));
     let mut chosen: Vec<(Vec2, f64)> = Vec::new();
-    for (spot, q) in candidates {
-        if chosen.len() == count {
-            break;
+    while chosen.len() < count
+        && let Some(mut top) = heap.pop()
+    {
+        // Spots only come out of the heap in the order of their true scores, so one near a
+        // spot already chosen is passed over now, as it would be once scored.
+        if !chosen.iter().all(|(c, _)| c.dist(top.spot) >= 1200.0) {
+            continue;
         }
-        if chosen.iter().all(|(c, _)| c.dist(spot) >= 1200.0) && spot.dist(ball) > 700.0 {
-            chosen.push((spot, q));
+        match top.score.take() {
+            Some(score) => {
+                let open = skills::shot_among(ctx, top.spot, &blockers).open_share();
+                top.q = score.with_open_share(open);
+                heap.push(top);
+            }
+            None => chosen.push((top.spot, top.q)),
         }
     }
     chosen
 }
+
+/// A receiving spot's score but for its shot's open share.
+#[derive(Debug, Clone, Copy)]
+struct SpotScore {
+    /// How the score falls off with the distance from their goal.
+    distance_factor: f64,
+    /// Reach from the ball, pass lane, room around it: multiplied in in this order.
+    rest: [f64; 3],
+    /// Near one of last tick's spots: a head start.
+    near_last: bool,
+}
+
+impl SpotScore {
+    fn with_open_share(&self, open_share: f64) -> f64 {
+        let mut q = open_share * self.distance_factor;
+        for factor in self.rest {
+            q *= factor;
+        }
+        if self.near_last { q + 0.03 } else { q }
+    }
+}
+
+/// A receiving spot in the heap: its true score, or while `score` is still there, a bound of it.
+#[derive(Debug, Clone, Copy)]
+struct Scored {
+    spot: Vec2,
+    q: f64,
+    score: Option<SpotScore>,
+}
+
+impl Ord for Scored {
+    /// The better score first, and of equal scores the smaller x, then the smaller y.
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.q.total_cmp(&other.q).then(other.spot.x.total_cmp(&self.spot.x)).then(other.spot.y.total_cmp(&self.spot.y))
+    }
+}
+
+impl PartialOrd for Scored {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl PartialEq for Scored {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
+
+impl Eq for Scored {}
 
 /// Opponents who could receive and shoot, most dangerous first (the one on the ball excluded).
 fn threats(ctx: &Ctx) -> Vec<Vec2> {
@@ -765,4 +836,98 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
     );
     n.children = children;
     (n, intents)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ai::{AiConfig, Body};
+    use crate::rng::SeededRng;
+    use crate::{FieldGeometry, Team};
+
+    /// The spots as first written: every spot scored in full, sorted, then taken in order.
+    fn receive_spots_by_full_sort(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
+        let Some(ball) = ctx.ball else { return vec![] };
+        let f = &ctx.cfg.field;
+        let s = (ctx.their_goal.x).signum();
+        let others: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
+        let blockers = skills::shot_blockers(ctx, None);
+        let mut candidates = Vec::new();
+        for xi in 0..8 {
+            for yi in 0..7 {
+                let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
+                let y = (-0.8 + 1.6 * f64::from(yi) / 6.0) * f.half_width_mm();
+                let spot = ctx.legal_spot(Vec2::new(x, y));
+                let d_ball = spot.dist(ball);
+                let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
+                let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
+                let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
+                let free = (crowd / 600.0).clamp(0.2, 1.0);
+                let mut q = shot_quality_among(ctx, spot, &blockers) * reach * (0.3 + 0.7 * lane) * free;
+                if mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0) {
+                    q += 0.03;
+                }
+                candidates.push((spot, q));
+            }
+        }
+        candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.x.total_cmp(&b.0.x)).then(a.0.y.total_cmp(&b.0.y)));
+        let mut chosen: Vec<(Vec2, f64)> = Vec::new();
+        for (spot, q) in candidates {
+            if chosen.len() == count {
+                break;
+            }
+            if chosen.iter().all(|(c, _)| c.dist(spot) >= 1200.0) && spot.dist(ball) > 700.0 {
+                chosen.push((spot, q));
+            }
+        }
+        chosen
+    }
+
+    fn body(robot_id: u8, rng: &mut SeededRng, half: (f64, f64)) -> Body {
+        let pos = Vec2::new(rng.uniform(-half.0, half.0), rng.uniform(-half.1, half.1));
+        Body { robot_id, pos, vel: Vec2::ZERO, heading_rad: 0.0 }
+    }
+
+    /// Taking the spots best first, scoring each only when it could be next, gives exactly the
+    /// spots and scores (to the bit) of scoring all of them and sorting, over random worlds with
+    /// last tick's spots carried over, on both fields and both sides.
+    #[test]
+    fn receive_spots_match_a_full_sort() {
+        let mut rng = SeededRng::new(11, 0);
+        for (field, side) in [
+            (FieldGeometry::division_b(), Side::Negative),
+            (FieldGeometry::division_b(), Side::Positive),
+            (FieldGeometry::small_2005(), Side::Negative),
+        ] {
+            let cfg = AiConfig::new(Team::Blue, side, field.clone());
+            let half = (field.half_length_mm() + 200.0, field.half_width_mm() + 200.0);
+            let own_goal = Vec2::from(field.goal_centre(side));
+            let mut mem = Memory::default();
+            for round in 0..300 {
+                let n = 1 + round % 6;
+                let ctx = Ctx {
+                    cfg: &cfg,
+                    now_ns: TimeNs::from_secs(1),
+                    phase: Phase::Running,
+                    kickoff_next: false,
+                    own_side: side,
+                    own_goal,
+                    their_goal: -own_goal,
+                    ball: Some(Vec2::new(rng.uniform(-half.0, half.0), rng.uniform(-half.1, half.1))),
+                    ball_vel: Vec2::ZERO,
+                    ours: (0..n as u8).map(|id| body(id, &mut rng, half)).collect(),
+                    theirs: (0..n as u8).map(|id| body(id, &mut rng, half)).collect(),
+                    draws: None,
+                };
+                let count = round % 6;
+                let spots = receive_spots(&ctx, &mem, count);
+                let expected = receive_spots_by_full_sort(&ctx, &mem, count);
+                let bits = |s: &[(Vec2, f64)]| -> Vec<[u64; 3]> {
+                    s.iter().map(|(p, q)| [p.x.to_bits(), p.y.to_bits(), q.to_bits()]).collect()
+                };
+                assert_eq!(bits(&spots), bits(&expected), "round {round}");
+                mem.receive_spots = spots.iter().map(|s| s.0).collect();
+            }
+        }
+    }
 }

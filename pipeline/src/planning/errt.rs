@@ -67,9 +67,14 @@ pub struct ErrtPlanner {
     cache: Vec<Point2Mm>,
     previous: Vec<Point2Mm>,
     previous_goal: Option<Point2Mm>,
+    /// The goal the last search gave up on, if it did.
+    failed_goal: Option<Point2Mm>,
     raw: Vec<Point2Mm>,
     path: Vec<Point2Mm>,
 }
+
+/// A goal this near the one the last search gave up on is tried with [`ErrtConfig::retry_iterations`], millimetres.
+const RETRY_GOAL_RADIUS_MM: f64 = 300.0;
 
 impl ErrtPlanner {
     /// A planner on `field`; `seed` is the run's and `stream` the robot's id.
@@ -84,6 +89,7 @@ impl ErrtPlanner {
             tree: Tree::default(),
             previous: Vec::new(),
             previous_goal: None,
+            failed_goal: None,
             raw: Vec::new(),
             path: Vec::new(),
         }
@@ -104,6 +110,7 @@ impl ErrtPlanner {
         self.cache.clear();
         self.previous.clear();
         self.previous_goal = None;
+        self.failed_goal = None;
     }
 
     /// Plans from `req.start` to `req.goal`.
@@ -120,11 +127,15 @@ impl ErrtPlanner {
         } else if self.reuse(&ends) {
             plan.reused = true;
         } else {
+            let retrying = self
+                .failed_goal
+                .is_some_and(|g| distance_sq(g, ends.goal) <= RETRY_GOAL_RADIUS_MM * RETRY_GOAL_RADIUS_MM);
+            let budget = self.config.max_iterations;
             let params = SearchParams {
                 goal_probability: self.config.goal_probability,
                 waypoint_probability: self.config.waypoint_probability,
                 step_mm: self.config.step_mm,
-                max_iterations: self.config.max_iterations,
+                max_iterations: if retrying { self.config.retry_iterations.min(budget) } else { budget },
                 greedy_goal: true,
             };
             let (reached, iterations) = search(
@@ -147,6 +158,7 @@ impl ErrtPlanner {
         if self.path.len() == 1 {
             self.path.push(self.path[0]); // no step possible: stay
         }
+        self.failed_goal = (!plan.reached_goal).then_some(ends.goal);
         self.previous.clear();
         self.previous_goal = None;
         if plan.reached_goal {
@@ -445,6 +457,37 @@ mod tests {
         assert!(!third.reused && third.reached_goal);
         let fourth = planner.plan(&PlanRequest::new(moved, point(1500.0, 900.0), &blocked));
         assert!(!fourth.reused, "the goal moved 900 mm");
+    }
+
+    /// A goal walled in by robots takes the whole budget once; asked again, it gets the retry
+    /// budget; once a goal has been reached, the whole budget again.
+    #[test]
+    fn a_goal_given_up_on_is_retried_with_a_smaller_budget() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let mut planner = ErrtPlanner::new(field, config.clone(), 3, 0);
+        let centre = point(1500.0, 0.0);
+        let ring: Vec<Obstacle> = (0..16)
+            .map(|k| {
+                let a = std::f64::consts::TAU * f64::from(k) / 16.0;
+                Obstacle {
+                    x_mm: centre.x_mm + 400.0 * libm::cos(a),
+                    y_mm: centre.y_mm + 400.0 * libm::sin(a),
+                    vx_mm_per_s: 0.0,
+                    vy_mm_per_s: 0.0,
+                    radius_mm: 90.0,
+                }
+            })
+            .collect();
+        let start = point(-1500.0, 0.0);
+        let first = planner.plan(&PlanRequest::new(start, centre, &ring));
+        assert!(!first.reached_goal && first.iterations == config.max_iterations, "{first:?}");
+        let again = planner.plan(&PlanRequest::new(start, point(1550.0, 0.0), &ring));
+        assert!(!again.reached_goal && again.iterations == config.retry_iterations, "{again:?}");
+        let reached = planner.plan(&PlanRequest::new(start, point(1500.0, 0.0), &wall()));
+        assert!(reached.reached_goal && reached.iterations > 0, "{reached:?}");
+        let back = planner.plan(&PlanRequest::new(start, centre, &ring));
+        assert_eq!(back.iterations, config.max_iterations, "after a goal reached, the whole budget again");
     }
 
     /// A start inside a robot first leaves it the shortest way; a goal inside one becomes the

@@ -127,6 +127,10 @@ pub struct ErrtConfig {
     pub step_mm: f64,
     /// Extensions tried before giving up with a partial path.
     pub max_iterations: u32,
+    /// Extensions tried towards a goal near one the last search gave up on (ERRT only): a goal out of
+    /// reach seldom comes within reach from one tick to the next, and the full budget spent on it
+    /// every tick was most of the planning time in a match.
+    pub retry_iterations: u32,
     /// Share of samples drawn at the goal.
     pub goal_probability: f64,
     /// Share of samples drawn at a cached waypoint (ERRT only).
@@ -147,6 +151,7 @@ impl Default for ErrtConfig {
             obstacle_horizon_s: 0.2,
             step_mm: 300.0,
             max_iterations: 2000,
+            retry_iterations: 250,
             goal_probability: 0.1,
             waypoint_probability: 0.5,
             waypoint_cache_len: 64,
