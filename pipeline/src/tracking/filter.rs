@@ -164,6 +164,9 @@ pub struct AxisFilter {
     wrap: bool,
     modes: Option<Modes>,
     history: Option<Vec<AxisStep>>,
+    /// The chance of each model staying over the last step's length (by its bits): frames come at a
+    /// steady rate, so most steps ask for the very same two exponentials.
+    stay_of: Option<(u64, [f64; 2])>,
 }
 
 impl AxisFilter {
@@ -185,6 +188,7 @@ impl AxisFilter {
             wrap,
             modes: None,
             history: None,
+            stay_of: None,
         }
     }
 
@@ -333,7 +337,16 @@ impl AxisFilter {
             }
             Some(m) => {
                 let sigmas = [quiet_sigma.unwrap_or(m.quiet_accel_sigma), accel_sigma];
-                let m = self.mix_and_predict(m, dt, sigmas, shifts);
+                let dt_pos = dt.max(0.0);
+                let stay = match self.stay_of {
+                    Some((bits, stay)) if bits == dt_pos.to_bits() => stay,
+                    _ => {
+                        let stay = [libm::exp(-dt_pos / m.sojourn_s[0]), libm::exp(-dt_pos / m.sojourn_s[1])];
+                        self.stay_of = Some((dt_pos.to_bits(), stay));
+                        stay
+                    }
+                };
+                let m = self.mix_and_predict(m, dt, stay, sigmas, shifts);
                 let (x, p) = m.combined(self.wrap);
                 (x, p, Some(m))
             }
@@ -366,9 +379,15 @@ impl AxisFilter {
 
     /// The IMM's interaction and prediction: each model starts from the mixture of both weighted by the
     /// chance of having switched into it over `dt_s`, then is carried by its own process noise.
-    fn mix_and_predict(&self, m: Modes, dt_s: f64, sigmas: [f64; 2], shifts: [Vector2<f64>; 2]) -> Modes {
-        let dt = dt_s.max(0.0);
-        let stay = [libm::exp(-dt / m.sojourn_s[0]), libm::exp(-dt / m.sojourn_s[1])];
+    /// `stay` is each model's chance of lasting the step.
+    fn mix_and_predict(
+        &self,
+        m: Modes,
+        dt_s: f64,
+        stay: [f64; 2],
+        sigmas: [f64; 2],
+        shifts: [Vector2<f64>; 2],
+    ) -> Modes {
         // switch[i][j]: from model i to model j.
         let switch = [[stay[0], 1.0 - stay[0]], [1.0 - stay[1], stay[1]]];
         let mut out = m;

@@ -145,8 +145,12 @@ struct Sent {
 
 /// Commands older than this are forgotten.
 const COMMAND_MEMORY_NS: i64 = 2_000_000_000;
-/// Integration step of the predictions, seconds (the simulator's physics step).
+/// Integration step of the ball's prediction, seconds (the simulator's physics step).
 const PREDICT_STEP_S: f64 = 0.001;
+/// Integration step of our robots' prediction from their commands, seconds: twice the physics step,
+/// which halves the world model's largest cost and moves the prediction's error by hundredths of a
+/// millimetre (`wingers eval tracking`), where the ball's, kept at the physics step, moved by tenths.
+const ROBOT_PREDICT_STEP_S: f64 = 0.002;
 
 /// The tracked world and its prediction to the tick time.
 #[derive(Debug, Clone)]
@@ -373,7 +377,7 @@ fn drive(
     let (mut vx, mut vy) = (t.x.velocity(), t.y.velocity());
     let (mut heading, mut omega) = (t.heading.position(), t.heading.velocity());
     let mut at = t.time_ns();
-    let step_ns = (PREDICT_STEP_S * 1e9) as i64;
+    let step_ns = (ROBOT_PREDICT_STEP_S * 1e9) as i64;
     // The same command and heading from one step to the next give the same target and turn:
     // kept by their bits, so a step computes them only when they change.
     let mut target_of: Option<([u64; 2], (f64, f64))> = None;
