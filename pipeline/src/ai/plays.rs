@@ -194,32 +194,25 @@ fn goal_coverage(ctx: &Ctx, blockers: &[Vec2]) -> f64 {
 /// result is the very list a full sort of the true scores would give.
 fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
     let Some(ball) = ctx.ball else { return vec![] };
-    let f = &ctx.cfg.field;
-    let s = (ctx.their_goal.x).signum();
     let others: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
     let blockers = skills::shot_blockers(ctx, None);
     let mut heap = std::collections::BinaryHeap::with_capacity(56);
-    for xi in 0..8 {
-        for yi in 0..7 {
-            let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
-            let y = (-0.8 + 1.6 * f64::from(yi) / 6.0) * f.half_width_mm();
-            let spot = ctx.legal_spot(Vec2::new(x, y));
-            let d_ball = spot.dist(ball);
-            let far_enough = d_ball > 700.0;
-            if !far_enough {
-                continue; // too near the ball to be chosen, whatever its score
-            }
-            let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
-            let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
-            let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
-            let free = (crowd / 600.0).clamp(0.2, 1.0);
-            let spot_score = SpotScore {
-                distance_factor: libm::exp(-spot.dist(ctx.their_goal) / 3500.0),
-                rest: [reach, 0.3 + 0.7 * lane, free],
-                near_last: mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0),
-            };
-            heap.push(Scored { spot, q: spot_score.with_open_share(1.0), score: Some(spot_score) });
+    for spot in receive_grid(ctx) {
+        let d_ball = spot.dist(ball);
+        let far_enough = d_ball > 700.0;
+        if !far_enough {
+            continue; // too near the ball to be chosen, whatever its score
         }
+        let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
+        let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
+        let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
+        let free = (crowd / 600.0).clamp(0.2, 1.0);
+        let spot_score = SpotScore {
+            distance_factor: libm::exp(-spot.dist(ctx.their_goal) / 3500.0),
+            rest: [reach, 0.3 + 0.7 * lane, free],
+            near_last: mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0),
+        };
+        heap.push(Scored { spot, q: spot_score.with_open_share(1.0), score: Some(spot_score) });
     }
     let mut chosen: Vec<(Vec2, f64)> = Vec::new();
     while chosen.len() < count
@@ -240,6 +233,20 @@ fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
         }
     }
     chosen
+}
+
+/// The grid of receiving spots, 8 along the field from just behind the centre line and 7 across,
+/// each moved to where it is legal.
+fn receive_grid<'a>(ctx: &'a Ctx<'a>) -> impl Iterator<Item = Vec2> + 'a {
+    let f = &ctx.cfg.field;
+    let s = (ctx.their_goal.x).signum();
+    (0..8).flat_map(move |xi| {
+        (0..7).map(move |yi| {
+            let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
+            let y = (-0.8 + 1.6 * f64::from(yi) / 6.0) * f.half_width_mm();
+            ctx.legal_spot(Vec2::new(x, y))
+        })
+    })
 }
 
 /// A receiving spot's score but for its shot's open share.
@@ -848,27 +855,20 @@ mod tests {
     /// The spots as first written: every spot scored in full, sorted, then taken in order.
     fn receive_spots_by_full_sort(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
         let Some(ball) = ctx.ball else { return vec![] };
-        let f = &ctx.cfg.field;
-        let s = (ctx.their_goal.x).signum();
         let others: Vec<Vec2> = ctx.theirs.iter().map(|b| b.pos).collect();
         let blockers = skills::shot_blockers(ctx, None);
         let mut candidates = Vec::new();
-        for xi in 0..8 {
-            for yi in 0..7 {
-                let x = s * (-0.1 + 0.95 * f64::from(xi) / 7.0) * f.half_length_mm();
-                let y = (-0.8 + 1.6 * f64::from(yi) / 6.0) * f.half_width_mm();
-                let spot = ctx.legal_spot(Vec2::new(x, y));
-                let d_ball = spot.dist(ball);
-                let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
-                let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
-                let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
-                let free = (crowd / 600.0).clamp(0.2, 1.0);
-                let mut q = shot_quality_among(ctx, spot, &blockers) * reach * (0.3 + 0.7 * lane) * free;
-                if mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0) {
-                    q += 0.03;
-                }
-                candidates.push((spot, q));
+        for spot in receive_grid(ctx) {
+            let d_ball = spot.dist(ball);
+            let reach = if (1000.0..4500.0).contains(&d_ball) { 1.0 } else { 0.3 };
+            let lane = lane_clearance(ball, spot, &others, ctx.cfg.robot.radius_mm, 250.0);
+            let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
+            let free = (crowd / 600.0).clamp(0.2, 1.0);
+            let mut q = shot_quality_among(ctx, spot, &blockers) * reach * (0.3 + 0.7 * lane) * free;
+            if mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0) {
+                q += 0.03;
             }
+            candidates.push((spot, q));
         }
         candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.x.total_cmp(&b.0.x)).then(a.0.y.total_cmp(&b.0.y)));
         let mut chosen: Vec<(Vec2, f64)> = Vec::new();
