@@ -54,7 +54,8 @@ fn sanitise(p: Point2Mm) -> Point2Mm {
 ///
 /// Each plan tries, in order: the straight segment; the previous path, trimmed to where the robot
 /// now is, if the goal moved less than [`ErrtConfig::reuse_goal_tolerance_mm`] and it is still free;
-/// a tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere,
+/// a tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere
+/// (with [`ErrtConfig::retry_iterations`] only, for a goal near one the last search gave up on),
 /// after which the path's tree nodes join the cache and the path is smoothed. All buffers are kept, so a
 /// plan allocates only the path it returns.
 #[derive(Debug, Clone)]
