@@ -165,7 +165,12 @@ fn shot_quality(ctx: &Ctx, from: Vec2, shooter: Option<u8>) -> f64 {
 /// [`shot_quality`] with the blockers of [`skills::shot_blockers`] given, for many shots from one world.
 fn shot_quality_among(ctx: &Ctx, from: Vec2, blockers: &[Vec2]) -> f64 {
     let shot = skills::shot_among(ctx, from, blockers);
-    shot.open_share() * libm::exp(-from.dist(ctx.their_goal) / 3500.0)
+    shot.open_share() * goal_distance_factor(ctx, from)
+}
+
+/// How a shot's quality falls off with its distance from their goal.
+fn goal_distance_factor(ctx: &Ctx, from: Vec2) -> f64 {
+    libm::exp(-from.dist(ctx.their_goal) / 3500.0)
 }
 
 /// The share of our goal's mouth the goalie and `blockers` cover from the ball.
@@ -208,7 +213,7 @@ fn receive_spots(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {
         let crowd = others.iter().map(|o| o.dist(spot)).fold(f64::INFINITY, f64::min);
         let free = (crowd / 600.0).clamp(0.2, 1.0);
         let spot_score = SpotScore {
-            distance_factor: libm::exp(-spot.dist(ctx.their_goal) / 3500.0),
+            distance_factor: goal_distance_factor(ctx, spot),
             rest: [reach, 0.3 + 0.7 * lane, free],
             near_last: mem.receive_spots.iter().any(|p| p.dist(spot) < 400.0),
         };
@@ -252,7 +257,7 @@ fn receive_grid<'a>(ctx: &'a Ctx<'a>) -> impl Iterator<Item = Vec2> + 'a {
 /// A receiving spot's score but for its shot's open share.
 #[derive(Debug, Clone, Copy)]
 struct SpotScore {
-    /// How the score falls off with the distance from their goal.
+    /// [`goal_distance_factor`] of the spot, as [`shot_quality_among`] multiplies it in.
     distance_factor: f64,
     /// Reach from the ball, pass lane, room around it: multiplied in in this order.
     rest: [f64; 3],

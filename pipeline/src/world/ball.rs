@@ -1,7 +1,7 @@
 //! The ball carried to the tick time: sliding then rolling, off the walls and
 //! robots ("solidness"), or riding on a dribbler.
 
-use super::{PREDICT_STEP_S, WorldConfig};
+use super::{BALL_PREDICT_STEP_S, WorldConfig};
 use crate::tracking::{BallTrack, Tracker, seconds_between};
 use crate::{BallState, RobotState, TimeNs};
 
@@ -46,7 +46,7 @@ pub(super) fn predict(
     let (lim_x, lim_y) = (f.half_length_mm() + f.boundary_mm - br, f.half_width_mm() + f.boundary_mm - br);
     let mut left = dt;
     while left > 0.0 {
-        let h = left.min(PREDICT_STEP_S);
+        let h = left.min(BALL_PREDICT_STEP_S);
         left -= h;
         let speed = libm::hypot(vx, vy);
         if speed > 0.0 {

@@ -146,7 +146,7 @@ struct Sent {
 /// Commands older than this are forgotten.
 const COMMAND_MEMORY_NS: i64 = 2_000_000_000;
 /// Integration step of the ball's prediction, seconds (the simulator's physics step).
-const PREDICT_STEP_S: f64 = 0.001;
+const BALL_PREDICT_STEP_S: f64 = 0.001;
 /// Integration step of our robots' prediction from their commands, seconds: twice the physics step,
 /// which halves the world model's largest cost and moves the prediction's error by hundredths of a
 /// millimetre (`wingers eval tracking`), where the ball's, kept at the physics step, moved by tenths.
