@@ -66,6 +66,57 @@ fn a_match_has_two_halves_and_ends() {
     assert!(s.now() < TimeNs::from_secs(60), "ends after two halves and half time");
 }
 
+/// In the half-time break both built-in teams drive over to the end they defend next, round the
+/// ball, so the second half's kick-off does not send them through each other across the field.
+#[test]
+fn both_teams_change_ends_in_the_half_time_break() {
+    let mut preset = Preset::load("small-2005").unwrap();
+    preset.half_duration_s = 20.0;
+    let mut s = Simulation::new(SimConfig::new(preset, 3));
+    let mut out = Vec::new();
+    // Half time runs from 20 s to 35 s.
+    s.run_until(TimeNs::from_millis(34_500), &mut out);
+    assert_eq!(s.referee.stage(), GameState::HalfTime);
+    let ball = s.physics.ball.pos;
+    for r in s.physics.robots.iter().filter(|r| r.active) {
+        let next = recorder::sim::defended_side(r.team, GameState::SecondHalf);
+        assert!(r.pos.x * next.sign() > 0.0, "{:?} {} still at {:?}", r.team, r.robot_id, r.pos);
+        assert!(r.pos.dist(ball) >= 500.0, "{:?} {} at {:?}, the ball at {ball:?}", r.team, r.robot_id, r.pos);
+    }
+}
+
+/// A ball pushed off the field while play is stopped is put back inside before the restart, and
+/// one knocked off the centre spot before a kick-off is put back on it.
+#[test]
+fn a_ball_pushed_out_while_play_is_stopped_is_put_back() {
+    use recorder::sim::{AutoReferee, PlayState};
+    let mut p = physics();
+    let mut referee = AutoReferee::new(60.0, Team::Blue);
+    let mut updates = Vec::new();
+    referee.step(TimeNs::ZERO, &mut p, &[], &mut updates);
+    assert!(matches!(referee.play(), PlayState::PrepareKickoff(Team::Blue)));
+    p.place_ball(V2::new(400.0, 100.0));
+    referee.step(TimeNs::from_millis(10), &mut p, &[], &mut updates);
+    assert_eq!(p.ball.pos, V2::ZERO, "knocked off the spot before the kick-off");
+    // Kick-off taken, then out over the side line: a stop, the ball placed inside.
+    referee.step(TimeNs::from_secs(5), &mut p, &[], &mut updates);
+    assert!(matches!(referee.play(), PlayState::Kickoff(Team::Blue)));
+    p.place_ball(V2::new(300.0, 0.0));
+    referee.step(TimeNs::from_millis(5_010), &mut p, &[], &mut updates);
+    assert_eq!(referee.play(), PlayState::Running);
+    let outside = V2::new(500.0, p.field.half_width_mm() + 100.0);
+    p.place_ball(outside);
+    referee.step(TimeNs::from_millis(5_020), &mut p, &[], &mut updates);
+    assert_eq!(referee.play(), PlayState::Stop);
+    let placed = p.ball.pos;
+    assert!(p.field.contains(placed.point()));
+    // Pushed out again during the stop: back in.
+    p.place_ball(outside);
+    referee.step(TimeNs::from_millis(5_030), &mut p, &[], &mut updates);
+    assert_eq!(referee.play(), PlayState::Stop);
+    assert!(p.field.contains(p.ball.pos.point()), "{:?}", p.ball.pos);
+}
+
 fn physics() -> Physics {
     let p = Preset::load("small-2005").unwrap();
     let mut physics = Physics::new(p.field, p.robot, p.ball, 1, 1);

@@ -535,6 +535,27 @@ mod tests {
         }
     }
 
+    /// A robot caught near a ball restarted by a corner is sent out into the field, clear of the
+    /// ball, not on into the walls, whichever robot and corner.
+    #[test]
+    fn clearing_off_from_a_ball_by_a_corner_leads_out_into_the_field() {
+        let f = FieldGeometry::division_b();
+        let (room_x, room_y) = (f.half_length_mm() + f.boundary_mm - 90.0, f.half_width_mm() + f.boundary_mm - 90.0);
+        for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
+            let ball = Vec2::new(sx * (f.half_length_mm() - 200.0), sy * (f.half_width_mm() - 200.0));
+            let caught = ball + Vec2::new(sx * 250.0, sy * 150.0);
+            let mut ai = ai();
+            ai.on_referee(&referee(RefereeCommand::Stop));
+            let mut w = world((ball.x, ball.y));
+            let me = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 3).unwrap();
+            (me.x_mm, me.y_mm) = (caught.x, caught.y);
+            let out = ai.tick(&w);
+            let i = out.intents.iter().find(|i| i.robot_id == 3).unwrap();
+            assert!(i.target.x.abs() <= room_x && i.target.y.abs() <= room_y, "corner {sx},{sy}: {:?}", i.target);
+            assert!(i.target.dist(ball) >= 650.0, "corner {sx},{sy}: {:?}", i.target);
+        }
+    }
+
     /// Before our kick-off every robot is sent to our half, the kicker too when the ball has been
     /// knocked into theirs (it is put back on the centre spot before the kick).
     #[test]

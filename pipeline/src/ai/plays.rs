@@ -356,6 +356,15 @@ fn defence_spots(ctx: &Ctx, k: usize, threats: &[Vec2]) -> Vec<(Vec2, &'static s
 
 /// Within this far beyond the distance to keep from a restart's ball, robots slow down, millimetres.
 const NEAR_RESTART_BALL_MM: f64 = 600.0;
+/// Of the turn towards our goal that would keep a robot clearing off from a restart's ball at
+/// the same distance, the share it takes.
+const CLEAR_OFF_TURN_SHARE: f64 = 0.5;
+/// How far from the walls a robot clearing off from a restart's ball aims, millimetres.
+const CLEAR_OFF_WALL_MM: f64 = 60.0;
+/// The turns tried, either way, when the way out of a restart's ball is into a wall: steps of
+/// this many radians, up to this many of them (a half turn).
+const CLEAR_OFF_TURN_STEP_RAD: f64 = std::f64::consts::PI / 12.0;
+const CLEAR_OFF_TURNS: u32 = 12;
 /// The speed they slow to, millimetres per second (the stop's limit).
 const NEAR_RESTART_BALL_MM_PER_S: f64 = 1300.0;
 /// The braking they plan with on the way there, mm/s²: half what the robots can, for the lag.
@@ -819,7 +828,9 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
             intent.max_speed_mm_per_s = intent.max_speed_mm_per_s.min(braking_mm_per_s);
             // Inside the distance to keep: out first, turned towards our own goal rather than
             // straight away from the ball (which near the centre spot would be into the other
-            // half), but by no more than keeps the straight way out from coming any nearer the ball.
+            // half), but by half of what would keep the straight way out at the same distance:
+            // at that whole turn the robot circles the ball, and what it lags behind its commands
+            // takes it further in.
             if dist_mm < keep {
                 let out_mm = keep + 80.0;
                 let to_goal = (ctx.own_goal - ball).unit();
@@ -827,9 +838,20 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
                 let away = if radial == Vec2::ZERO {
                     to_goal
                 } else {
-                    let most = libm::acos((dist_mm / out_mm).min(1.0));
+                    let most = CLEAR_OFF_TURN_SHARE * libm::acos((dist_mm / out_mm).min(1.0));
                     radial.rotate(wrap_angle(to_goal.angle() - radial.angle()).clamp(-most, most))
                 };
+                // Against a wall (a ball restarted near a corner), that way is into it: then the
+                // nearest turn that leads out into the room there is.
+                let f = &ctx.cfg.field;
+                let room = |p: Vec2| {
+                    p.x.abs() <= f.half_length_mm() + f.boundary_mm - g.radius_mm - CLEAR_OFF_WALL_MM
+                        && p.y.abs() <= f.half_width_mm() + f.boundary_mm - g.radius_mm - CLEAR_OFF_WALL_MM
+                };
+                let away = (0..=CLEAR_OFF_TURNS)
+                    .flat_map(|k| [1.0, -1.0].map(|s| away.rotate(s * f64::from(k) * CLEAR_OFF_TURN_STEP_RAD)))
+                    .find(|&a| room(ball + a * out_mm))
+                    .unwrap_or(away);
                 intent.target = ball + away * out_mm;
                 intent.direct = true;
                 intent.action = "clear_off";

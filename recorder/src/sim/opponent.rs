@@ -3,7 +3,8 @@
 //! shoots, one that blocks the line to its own goal, and the rest in support
 //! spots that follow the ball. It sees the simulator's truth (it is the
 //! opponent, not our team) and obeys the referee: still on halt, away from
-//! the ball on stop and the other side's restarts, its half on kick-offs.
+//! the ball on stop and the other side's restarts, its half on kick-offs,
+//! and changes ends in the half-time break.
 
 use super::firmware::DriveCommand;
 use super::geom::{V2, wrap_angle};
@@ -40,6 +41,12 @@ impl std::str::FromStr for OpponentStyle {
 
 /// Distance robots keep from the ball when they must, millimetres (rules: 500).
 const KEEP_AWAY_MM: f64 = 600.0;
+/// How far out a spot must be, in clearances, to be driven to round the ball: beyond the circle
+/// the way round follows (1.25 clearances), with room to leave it.
+const ROUNDING_REACH: f64 = 1.4;
+/// How far from the ball robots wait in the half-time break, at least, millimetres: out of the
+/// way round it.
+const HALF_TIME_SPOT_MM: f64 = 1100.0;
 
 /// The commands for every robot of `team`, in the order of `physics.robots`
 /// filtered to that team (by robot id).
@@ -72,6 +79,23 @@ pub fn plan(
     for r in &ours {
         let rank = by_distance.iter().position(|b| b.robot_id == r.robot_id);
         let cmd = match play {
+            // The half-time break: over to the other end, round the ball, to the kick-off places.
+            PlayState::Stop if stage == GameState::HalfTime => {
+                let spot = if r.robot_id == goalie_id {
+                    own_goal - own_goal.unit() * 150.0
+                } else {
+                    let kickoff = kickoff_spot(
+                        r,
+                        own,
+                        f.half_length_mm(),
+                        f.half_width_mm(),
+                        f.centre_circle_radius_mm,
+                        ours.len() as u8,
+                    );
+                    ball + (kickoff - ball).unit() * kickoff.dist(ball).max(HALF_TIME_SPOT_MM)
+                };
+                keep_away(r, ball, spot, spec.max_speed_mm_per_s * 0.5)
+            }
             PlayState::Stop => {
                 keep_away(r, ball, hold_spot(r, own_goal, ball, f.half_length_mm()), spec.max_speed_mm_per_s * 0.5)
             }
@@ -212,7 +236,15 @@ fn keep_away(r: &RobotBody, ball: V2, spot: V2, max_speed: f64) -> DriveCommand 
     if spot.dist(ball) < KEEP_AWAY_MM {
         return go_to(r, r.pos, (ball - r.pos).angle(), max_speed);
     }
-    go_to(r, spot, (ball - r.pos).angle(), max_speed)
+    // A spot beyond the ball (the other end, at half time) is reached round it, not through it;
+    // not one within the circle the way round follows, which would be circled for ever.
+    let clearance_mm = KEEP_AWAY_MM + 50.0;
+    let target = if spot.dist(ball) > ROUNDING_REACH * clearance_mm {
+        round_the_ball(r.pos, ball, spot, clearance_mm)
+    } else {
+        spot
+    };
+    go_to(r, target, (ball - r.pos).angle(), max_speed)
 }
 
 /// Get behind the ball, take it on the dribbler, turn to goal and shoot.

@@ -20,6 +20,8 @@ pub const GOALIE_ID: u8 = 0;
 const HALF_TIME_S: f64 = 15.0;
 /// Time to get into kick-off positions (a 9 m field at 3 m/s, with margin).
 const KICKOFF_PREP_S: f64 = 4.0;
+/// How far a robot may nudge the ball off the centre spot before a kick-off without it being put back, millimetres.
+const KICKOFF_SPOT_SLACK_MM: f64 = 100.0;
 
 /// Which side a team defends in a half (blue defends negative x in the first half;
 /// from half time on, the other).
@@ -290,13 +292,14 @@ impl AutoReferee {
                 }
             }
             PlayState::Halt | PlayState::Stop | PlayState::PrepareKickoff(_) => {
-                // No goal counts out of play: a ball pushed in is put back.
-                if events.iter().any(|e| matches!(e, PhysicsEvent::Goal { .. })) || physics.ball_in_goal() {
-                    let spot = if matches!(self.play, PlayState::PrepareKickoff(_)) {
-                        V2::ZERO
-                    } else {
-                        restart_spot(physics, ball)
-                    };
+                // No goal counts out of play: a ball pushed in is put back, and so is one pushed off
+                // the field (a free kick cannot be taken from behind a goal) or, before a kick-off,
+                // off the centre spot (it would roll into the robots keeping their distance).
+                let pushed_in = events.iter().any(|e| matches!(e, PhysicsEvent::Goal { .. })) || physics.ball_in_goal();
+                let kickoff = matches!(self.play, PlayState::PrepareKickoff(_));
+                let off_spot = kickoff && ball.norm() > KICKOFF_SPOT_SLACK_MM;
+                if pushed_in || off_spot || !physics.field.contains(ball.point()) {
+                    let spot = if kickoff { V2::ZERO } else { restart_spot(physics, ball) };
                     physics.place_ball(spot);
                 }
             }
