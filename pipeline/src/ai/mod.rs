@@ -223,7 +223,7 @@ impl Ctx<'_> {
                 p = if p.norm() > 1.0 { p.unit() * r } else { Vec2::new(s * r, 0.0) };
             }
         }
-        p = keep_out_of_defence_areas(f, p, g.radius_mm + 70.0);
+        p = keep_out_of_defence_areas(f, p, g.radius_mm + AREA_KEEP_OUT_MM);
         // No further out than the field lines: beyond them the cameras lose sight of a robot,
         // and a robot nobody sees cannot be sent back.
         p = self.cfg.field_clamp(p, f.boundary_mm);
@@ -235,7 +235,7 @@ impl Ctx<'_> {
                 let kickoff = self.kickoff_positions();
                 let legal = |q: Vec2| {
                     q == self.cfg.field_clamp(q, f.boundary_mm)
-                        && q == keep_out_of_defence_areas(f, q, g.radius_mm + 70.0)
+                        && q == keep_out_of_defence_areas(f, q, g.radius_mm + AREA_KEEP_OUT_MM)
                         && (!kickoff || q.x * self.own_side.sign() >= g.radius_mm + 50.0)
                 };
                 let best = (0..32)
@@ -270,6 +270,10 @@ impl Ctx<'_> {
         self.legal_spot(spot)
     }
 }
+
+/// How far beyond a robot's radius field players' targets stay from the defence areas,
+/// millimetres: room for what a robot overshoots and is pushed by before it is partly inside.
+const AREA_KEEP_OUT_MM: f64 = 120.0;
 
 /// `p` moved out of both defence areas, grown by `margin_mm`.
 fn keep_out_of_defence_areas(f: &FieldGeometry, p: Vec2, margin_mm: f64) -> Vec2 {

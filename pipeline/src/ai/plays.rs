@@ -93,7 +93,11 @@ pub(super) fn root(ctx: &Ctx, mem: &mut Memory) -> (DecisionNode, Vec<Intent>) {
     };
     // Field players never drive straight into a defence area, whatever a skill asked.
     for intent in intents.iter_mut().filter(|i| i.avoid_defence_areas && !i.halt) {
-        let legal = super::keep_out_of_defence_areas(&ctx.cfg.field, intent.target, ctx.cfg.robot.radius_mm + 70.0);
+        let legal = super::keep_out_of_defence_areas(
+            &ctx.cfg.field,
+            intent.target,
+            ctx.cfg.robot.radius_mm + super::AREA_KEEP_OUT_MM,
+        );
         if legal != intent.target {
             intent.target = legal;
             intent.direct = false;

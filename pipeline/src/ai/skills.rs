@@ -217,7 +217,9 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
     // is sent to instead stays put, and the ball's velocity added to the command would carry the
     // robot after the ball into the area.
     let f = &ctx.cfg.field;
-    if ![Side::Negative, Side::Positive].into_iter().any(|s| f.near_defence_area(s, behind.point(), g.radius_mm + 70.0))
+    if ![Side::Negative, Side::Positive]
+        .into_iter()
+        .any(|s| f.near_defence_area(s, behind.point(), g.radius_mm + super::AREA_KEEP_OUT_MM))
     {
         intent.target_vel = ctx.ball_vel;
     }
