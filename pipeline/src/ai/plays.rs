@@ -365,9 +365,10 @@ const NEAR_RESTART_BALL_MM: f64 = 600.0;
 const CLEAR_OFF_TURN_SHARE: f64 = 0.5;
 /// How far from the walls a robot clearing off from a restart's ball aims, millimetres.
 const CLEAR_OFF_WALL_MM: f64 = 60.0;
-/// The turns tried, either way, when the way out of a restart's ball is into a wall: steps of
-/// this many radians, up to this many of them (a half turn).
+/// The step between the turns tried, either way, when the way out of a restart's ball is into a
+/// wall, radians.
 const CLEAR_OFF_TURN_STEP_RAD: f64 = std::f64::consts::PI / 12.0;
+/// How many of those steps are tried at most, either way (a half turn).
 const CLEAR_OFF_TURNS: u32 = 12;
 /// The speed they slow to, millimetres per second (the stop's limit).
 const NEAR_RESTART_BALL_MM_PER_S: f64 = 1300.0;
@@ -847,11 +848,7 @@ fn set_piece(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<In
                 };
                 // Against a wall (a ball restarted near a corner), that way is into it: then the
                 // nearest turn that leads out into the room there is.
-                let f = &ctx.cfg.field;
-                let room = |p: Vec2| {
-                    p.x.abs() <= f.half_length_mm() + f.boundary_mm - g.radius_mm - CLEAR_OFF_WALL_MM
-                        && p.y.abs() <= f.half_width_mm() + f.boundary_mm - g.radius_mm - CLEAR_OFF_WALL_MM
-                };
+                let room = |p: Vec2| p == ctx.cfg.field_clamp(p, g.radius_mm + CLEAR_OFF_WALL_MM);
                 let away = (0..=CLEAR_OFF_TURNS)
                     .flat_map(|k| [1.0, -1.0].map(|s| away.rotate(s * f64::from(k) * CLEAR_OFF_TURN_STEP_RAD)))
                     .find(|&a| room(ball + a * out_mm))
