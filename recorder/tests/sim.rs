@@ -45,11 +45,16 @@ fn the_builtin_team_scores_against_a_team_that_stands_still() {
     assert_eq!(goals.len() as u32, s.referee.score_yellow);
 }
 
-#[test]
-fn a_match_has_two_halves_and_ends() {
+/// Two built-in teams on the small field with 20 s halves (half time from 20 s to 35 s).
+fn short_match(seed: u64) -> Simulation {
     let mut preset = Preset::load("small-2005").unwrap();
     preset.half_duration_s = 20.0;
-    let mut s = Simulation::new(SimConfig::new(preset, 3));
+    Simulation::new(SimConfig::new(preset, seed))
+}
+
+#[test]
+fn a_match_has_two_halves_and_ends() {
+    let mut s = short_match(3);
     let mut out = Vec::new();
     s.run_until(TimeNs::from_secs(120), &mut out);
     assert!(s.finished());
@@ -70,9 +75,7 @@ fn a_match_has_two_halves_and_ends() {
 /// ball, so the second half's kick-off does not send them through each other across the field.
 #[test]
 fn both_teams_change_ends_in_the_half_time_break() {
-    let mut preset = Preset::load("small-2005").unwrap();
-    preset.half_duration_s = 20.0;
-    let mut s = Simulation::new(SimConfig::new(preset, 3));
+    let mut s = short_match(3);
     let mut out = Vec::new();
     // Half time runs from 20 s to 35 s.
     s.run_until(TimeNs::from_millis(34_500), &mut out);
