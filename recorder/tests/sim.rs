@@ -268,6 +268,61 @@ fn the_accelerometer_feels_bumps_and_walls() {
     assert!(p.robots[runner].shoved_s_ago.is_infinite(), "the robot driving is not");
 }
 
+/// A robot that slid along a wall, its wheels pushing askew of its path for seconds, has not
+/// learnt that as wheel slip: driven straight once it is free, it goes where it is told within a
+/// few degrees. (The firmware once learnt the slide as slip, and this robot then ran 16° off its
+/// command.)
+#[test]
+fn sliding_along_a_wall_is_not_learnt_as_slip() {
+    let p0 = Preset::load("div-b").unwrap();
+    let mut p = Physics::new(p0.field.clone(), p0.robot.clone(), p0.ball, 1, 3);
+    let i = p.index_of(Team::Blue, 0).unwrap();
+    let wall_y = p0.field.half_width_mm() + p0.field.boundary_mm - p0.robot.radius_mm;
+    p.robots[i].pos = V2::new(-3000.0, wall_y - 1.0);
+    p.robots[i].heading_rad = 0.0;
+    for (k, r) in p.robots.iter_mut().enumerate() {
+        if k != i {
+            r.pos = V2::new(0.0, -2000.0 + 300.0 * k as f64); // out of the way
+        }
+    }
+    let mut fw = recorder::sim::Firmware::new(true, 3, i as u64);
+    let mut motors = vec![MotorCommand::default(); p.robots.len()];
+    let mut events = Vec::new();
+    let mut drive = |p: &mut Physics, fw: &mut recorder::sim::Firmware, command, ms: u32| {
+        fw.receive(command);
+        for step in 0..ms {
+            if step % 33 == 0 {
+                fw.receive(command); // a packet every interval, so the link stays up
+            }
+            motors[i] = fw.motors(&p.robots[i], 0.001);
+            p.step(0.001, &motors, &mut events);
+        }
+    };
+    // Forward and into the wall on the left: the robot slides along it.
+    let into_wall =
+        recorder::sim::DriveCommand { forward_mm_per_s: 1200.0, left_mm_per_s: 1200.0, ..Default::default() };
+    drive(&mut p, &mut fw, into_wall, 3000);
+    assert!(
+        p.robots[i].pos.y > wall_y - 5.0 && p.robots[i].pos.x > -2000.0,
+        "it slid along the wall: {:?}",
+        p.robots[i].pos
+    );
+    // Away from the wall, then straight on: the path must follow the command.
+    let away = recorder::sim::DriveCommand { left_mm_per_s: -1000.0, ..Default::default() };
+    drive(&mut p, &mut fw, away, 1200);
+    let heading = p.robots[i].heading_rad;
+    let straight = recorder::sim::DriveCommand { forward_mm_per_s: 2000.0, ..Default::default() };
+    drive(&mut p, &mut fw, straight, 600);
+    let v = p.robots[i].vel;
+    let off_rad = recorder::sim::wrap_angle(v.y.atan2(v.x) - heading);
+    assert!(
+        v.norm() > 1500.0 && off_rad.abs() < 0.1,
+        "course {:.1}° off the command at {:.0} mm/s",
+        off_rad.to_degrees(),
+        v.norm()
+    );
+}
+
 #[test]
 fn stability_control_reduces_drift() {
     let preset = Preset::load("div-b").unwrap();

@@ -32,6 +32,14 @@ const GYRO_SIGMA_RAD_PER_S: f64 = 0.004;
 /// Accelerometer noise, mm/s² (one sigma per sample).
 const ACCEL_SIGMA_MM_PER_S2: f64 = 40.0;
 
+/// Largest path turn one step may read as slip, radians: the wheels' slip turns the path by a few
+/// degrees at top speed; a robot sliding along a wall or off another robot runs far more askew of
+/// its wheels, and learning that as slip would send it astray once it is free.
+const MAX_SLIP_TURN_RAD: f64 = 0.15;
+/// Largest slip the firmware believes in, rad per mm/s: above any robot's wheels (the physics gives
+/// at most 0.035e-3), so that no run of bad readings turns the path by more than this at speed.
+const MAX_SLIP_RAD_PER_MM_PER_S: f64 = 0.05e-3;
+
 /// One robot's firmware state.
 #[derive(Debug, Clone)]
 pub struct Firmware {
@@ -110,8 +118,12 @@ impl Firmware {
         let steady = c.omega_rad_per_s.abs() < 0.2 && gyro.abs() < 0.3 && accel_body.norm() < 500.0;
         if steady && measured_speed > 300.0 && pushed.norm() > 300.0 {
             let turned_rad = super::geom::wrap_angle(self.velocity_estimate.angle() - pushed.angle());
-            let per_mm = turned_rad / measured_speed;
-            self.slip_rad_per_mm_per_s += 0.01 * (per_mm - self.slip_rad_per_mm_per_s);
+            if turned_rad.abs() <= MAX_SLIP_TURN_RAD {
+                let per_mm = turned_rad / measured_speed;
+                self.slip_rad_per_mm_per_s = (self.slip_rad_per_mm_per_s
+                    + 0.01 * (per_mm - self.slip_rad_per_mm_per_s))
+                    .clamp(-MAX_SLIP_RAD_PER_MM_PER_S, MAX_SLIP_RAD_PER_MM_PER_S);
+            }
         }
         let wheels = wanted.rotate(-self.slip_rad_per_mm_per_s * wanted.norm());
         self.last_wheels = wheels;
