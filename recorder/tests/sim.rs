@@ -7,7 +7,10 @@
 
 use pipeline::{Family, GameState, Message, RefereeCommand, Team, TimeNs};
 use recorder::LogEntry;
-use recorder::sim::{MotorCommand, OpponentStyle, Physics, Preset, SimConfig, Simulation, TeamControl, V2};
+use recorder::sim::{
+    DriveCommand, Firmware, MotorCommand, OpponentStyle, Physics, Preset, SimConfig, Simulation, TeamControl, V2,
+    wrap_angle,
+};
 
 fn sim(seed: u64, blue: TeamControl, yellow: TeamControl) -> Simulation {
     let mut config = SimConfig::new(Preset::load("small-2005").unwrap(), seed);
@@ -285,11 +288,10 @@ fn sliding_along_a_wall_is_not_learnt_as_slip() {
             r.pos = V2::new(0.0, -2000.0 + 300.0 * k as f64); // out of the way
         }
     }
-    let mut fw = recorder::sim::Firmware::new(true, 3, i as u64);
+    let mut fw = Firmware::new(true, 3, i as u64);
     let mut motors = vec![MotorCommand::default(); p.robots.len()];
     let mut events = Vec::new();
-    let mut drive = |p: &mut Physics, fw: &mut recorder::sim::Firmware, command, ms: u32| {
-        fw.receive(command);
+    let mut drive = |p: &mut Physics, fw: &mut Firmware, command, ms: u32| {
         for step in 0..ms {
             if step % 33 == 0 {
                 fw.receive(command); // a packet every interval, so the link stays up
@@ -299,8 +301,7 @@ fn sliding_along_a_wall_is_not_learnt_as_slip() {
         }
     };
     // Forward and into the wall on the left: the robot slides along it.
-    let into_wall =
-        recorder::sim::DriveCommand { forward_mm_per_s: 1200.0, left_mm_per_s: 1200.0, ..Default::default() };
+    let into_wall = DriveCommand { forward_mm_per_s: 1200.0, left_mm_per_s: 1200.0, ..Default::default() };
     drive(&mut p, &mut fw, into_wall, 3000);
     assert!(
         p.robots[i].pos.y > wall_y - 5.0 && p.robots[i].pos.x > -2000.0,
@@ -308,13 +309,13 @@ fn sliding_along_a_wall_is_not_learnt_as_slip() {
         p.robots[i].pos
     );
     // Away from the wall, then straight on: the path must follow the command.
-    let away = recorder::sim::DriveCommand { left_mm_per_s: -1000.0, ..Default::default() };
+    let away = DriveCommand { left_mm_per_s: -1000.0, ..Default::default() };
     drive(&mut p, &mut fw, away, 1200);
     let heading = p.robots[i].heading_rad;
-    let straight = recorder::sim::DriveCommand { forward_mm_per_s: 2000.0, ..Default::default() };
+    let straight = DriveCommand { forward_mm_per_s: 2000.0, ..Default::default() };
     drive(&mut p, &mut fw, straight, 600);
     let v = p.robots[i].vel;
-    let off_rad = recorder::sim::wrap_angle(v.y.atan2(v.x) - heading);
+    let off_rad = wrap_angle(v.y.atan2(v.x) - heading);
     assert!(
         v.norm() > 1500.0 && off_rad.abs() < 0.1,
         "course {:.1}° off the command at {:.0} mm/s",
