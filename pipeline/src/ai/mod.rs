@@ -205,6 +205,12 @@ impl Ctx<'_> {
             || (self.phase == Phase::Stop && self.kickoff_next)
     }
 
+    /// How far a field robot's centre stays from the defence areas: its radius and
+    /// [`AREA_KEEP_OUT_MM`], millimetres.
+    pub(crate) fn area_margin_mm(&self) -> f64 {
+        self.cfg.robot.radius_mm + AREA_KEEP_OUT_MM
+    }
+
     /// `target` made legal for a field robot: inside the walls, out of both
     /// defence areas, clear of the ball when the phase says so, and in our
     /// half outside the centre circle before a kick-off.
@@ -223,7 +229,7 @@ impl Ctx<'_> {
                 p = if p.norm() > 1.0 { p.unit() * r } else { Vec2::new(s * r, 0.0) };
             }
         }
-        p = keep_out_of_defence_areas(f, p, g.radius_mm + AREA_KEEP_OUT_MM);
+        p = keep_out_of_defence_areas(f, p, self.area_margin_mm());
         // No further out than the field lines: beyond them the cameras lose sight of a robot,
         // and a robot nobody sees cannot be sent back.
         p = self.cfg.field_clamp(p, f.boundary_mm);
@@ -235,7 +241,7 @@ impl Ctx<'_> {
                 let kickoff = self.kickoff_positions();
                 let legal = |q: Vec2| {
                     q == self.cfg.field_clamp(q, f.boundary_mm)
-                        && q == keep_out_of_defence_areas(f, q, g.radius_mm + AREA_KEEP_OUT_MM)
+                        && q == keep_out_of_defence_areas(f, q, self.area_margin_mm())
                         && (!kickoff || q.x * self.own_side.sign() >= g.radius_mm + 50.0)
                 };
                 let best = (0..32)

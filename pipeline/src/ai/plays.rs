@@ -93,11 +93,7 @@ pub(super) fn root(ctx: &Ctx, mem: &mut Memory) -> (DecisionNode, Vec<Intent>) {
     };
     // Field players never drive straight into a defence area, whatever a skill asked.
     for intent in intents.iter_mut().filter(|i| i.avoid_defence_areas && !i.halt) {
-        let legal = super::keep_out_of_defence_areas(
-            &ctx.cfg.field,
-            intent.target,
-            ctx.cfg.robot.radius_mm + super::AREA_KEEP_OUT_MM,
-        );
+        let legal = super::keep_out_of_defence_areas(&ctx.cfg.field, intent.target, ctx.area_margin_mm());
         if legal != intent.target {
             intent.target = legal;
             intent.direct = false;

@@ -219,7 +219,7 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
     let f = &ctx.cfg.field;
     if ![Side::Negative, Side::Positive]
         .into_iter()
-        .any(|s| f.near_defence_area(s, behind.point(), g.radius_mm + super::AREA_KEEP_OUT_MM))
+        .any(|s| f.near_defence_area(s, behind.point(), ctx.area_margin_mm()))
     {
         intent.target_vel = ctx.ball_vel;
     }
