@@ -316,8 +316,8 @@ enum SimCommand {
         /// Update the policy's success rates from the match as it is played.
         #[arg(long)]
         online: bool,
-        /// Try every split between attack and defence: splits with little or no experience draw their
-        /// success rate from the prior (training matches for `wingers learn`).
+        /// Try every split between attack and defence and both plays: arms with little or no experience
+        /// draw their success rate from the prior (training matches for `wingers learn`).
         #[arg(long)]
         explore: bool,
         /// The log to write.

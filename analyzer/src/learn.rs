@@ -3,11 +3,12 @@
 //! Each log is replayed through the pipeline's own
 //! [`ExperienceTracker`] (referee, world and decision messages in log
 //! order, exactly as the AI sees them online): every decision epoch, the
-//! split of the robots it chose, the situation (offence, defence or a
-//! contested ball; the ball's third; leading, level or trailing) and the
-//! discounted outcomes within the horizon (goals, shots on goal, possession
-//! won or lost). The epochs of all logs, read in parallel, are pooled per
-//! opponent style and per arm and situation into Beta–Bernoulli posteriors
+//! split of the robots it chose and the attack's play (passing or direct),
+//! the situation (offence, defence or a contested ball; the ball's third;
+//! leading, level or trailing) and the discounted outcomes within the
+//! horizon (goals, shots on goal, possession won or lost). The epochs of all
+//! logs, read in parallel, are pooled per opponent style and per arm (the
+//! split's and the play's) and situation into Beta–Bernoulli posteriors
 //! (each epoch's reward a fractional trial) from a Beta prior, with their
 //! means, spreads and 95 % intervals. The [`PolicyFile`] is versioned JSON
 //! that says which logs it came from; [`PolicyFile::policy_for`] turns it
@@ -127,7 +128,7 @@ pub struct PolicyFile {
     /// The logs it came from, in the order given.
     pub sources: Vec<SourceLog>,
     /// Posteriors per opponent style (and [`ALL_OPPONENTS`], pooled), then per arm key
-    /// (`attack_3/offence_middle_level`).
+    /// (`attack_3/offence_middle_level`, `play_direct/offence_middle_level`).
     pub tables: BTreeMap<String, BTreeMap<String, ArmStats>>,
 }
 
@@ -314,14 +315,16 @@ pub fn fit(
     let mut tables: BTreeMap<String, BTreeMap<String, Acc>> = BTreeMap::new();
     for log in experience {
         for e in &log.epochs {
-            for table in [ALL_OPPONENTS, log.source.opponent.as_str()] {
-                let acc = tables.entry(table.to_owned()).or_default().entry(e.key()).or_default();
-                let post = acc.post.unwrap_or(options.prior);
-                acc.post = Some(post.updated(e.reward(), e.watched));
-                acc.epochs += 1;
-                acc.evidence += e.watched;
-                for (o, n) in &e.outcomes {
-                    *acc.outcomes.entry(o.name().to_owned()).or_default() += u64::from(*n);
+            for key in e.keys() {
+                for table in [ALL_OPPONENTS, log.source.opponent.as_str()] {
+                    let acc = tables.entry(table.to_owned()).or_default().entry(key.clone()).or_default();
+                    let post = acc.post.unwrap_or(options.prior);
+                    acc.post = Some(post.updated(e.reward(), e.watched));
+                    acc.epochs += 1;
+                    acc.evidence += e.watched;
+                    for (o, n) in &e.outcomes {
+                        *acc.outcomes.entry(o.name().to_owned()).or_default() += u64::from(*n);
+                    }
                 }
             }
         }
@@ -373,7 +376,7 @@ mod tests {
         if credit > 0.0 {
             outcomes.insert(Outcome::GoalFor, 1);
         }
-        Epoch { start_ns: TimeNs::ZERO, attackers, situation: situation.into(), credit, outcomes, watched }
+        Epoch { start_ns: TimeNs::ZERO, attackers, play: None, situation: situation.into(), credit, outcomes, watched }
     }
 
     fn log(opponent: &str, epochs: Vec<Epoch>) -> LogExperience {

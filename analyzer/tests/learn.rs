@@ -8,7 +8,7 @@
 
 use analyzer::learn::{LearnOptions, PolicyFile, learn};
 use analyzer::{CheckOptions, check_log};
-use pipeline::ai::Policy;
+use pipeline::ai::{ArmChoice, Play, Policy};
 use pipeline::{Message, Team, TimeNs};
 use recorder::play::{Match, MatchSetup};
 use recorder::sim::{OpponentStyle, Preset};
@@ -88,10 +88,13 @@ fn learn_fits_logs_and_a_learnt_policy_replays_exactly() {
     // A decision epoch a second of running play: some in 15 s of match.
     let epochs: usize = file.sources.iter().map(|s| s.epochs).sum();
     assert!(epochs >= 8, "{:?}", file.sources);
+    // Each epoch is a trial for its split's arm and for its play's.
     let all = &file.tables["all"];
-    assert_eq!(all.values().map(|a| a.epochs).sum::<u64>() as usize, epochs);
+    let family = |prefix: &str| all.iter().filter(|(k, _)| k.starts_with(prefix)).map(|(_, a)| a.epochs).sum::<u64>();
+    assert_eq!(family("attack_") as usize, epochs);
+    assert_eq!(family("play_") as usize, epochs);
     for (key, a) in all {
-        assert!(key.starts_with("attack_") && key.contains('/'), "{key}");
+        assert!((key.starts_with("attack_") || key.starts_with("play_")) && key.contains('/'), "{key}");
         assert!(a.ci95.0 <= a.mean && a.mean <= a.ci95.1 && a.sd > 0.0, "{key}: {a:?}");
     }
     let path = dir.path().join("policy.json");
@@ -113,13 +116,23 @@ fn learn_fits_logs_and_a_learnt_policy_replays_exactly() {
             let key = format!("attack_{k}/{s}");
             policy.arms.entry(key).or_insert(pipeline::ai::BetaPosterior::new(10.0 * k as f64, 60.0 - 10.0 * k as f64));
         }
+        // Direct play the better, so the replay below covers a play the plain team never makes.
+        policy.arms.insert(format!("play_passing/{s}"), pipeline::ai::BetaPosterior::new(20.0, 40.0));
+        policy.arms.insert(format!("play_direct/{s}"), pipeline::ai::BetaPosterior::new(40.0, 20.0));
     }
     policy.online = true;
     let (a, b) = (messages(7, &policy), messages(7, &policy));
     assert!(a == b, "the same match with the same policy differs");
-    // And the policy is used: the splits differ from the unlearned team's somewhere.
+    // And the policy is used: the splits differ from the unlearned team's somewhere, and it plays direct.
     let plain = messages(7, &Policy::default());
     assert!(decisions(&a) != decisions(&plain), "the policy changed no split");
+    let direct = |entries: &[LogEntry]| {
+        entries.iter().any(|e| match &e.message {
+            Message::Decision(d) => ArmChoice::from_decision(d).is_some_and(|c| c.play == Some(Play::Direct)),
+            _ => false,
+        })
+    };
+    assert!(direct(&a) && !direct(&plain), "the policy's play was not played");
 
     // A log played with the policy re-runs identical from its own metadata.
     let played = dir.path().join("played.mcap");

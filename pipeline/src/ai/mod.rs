@@ -34,8 +34,8 @@ pub mod skills;
 pub use eval::{Shot, ball_after, best_shot, lane_clearance, travel_time_s};
 pub use game::{GameTracker, Phase};
 pub use policy::{
-    ArmChoice, BetaPosterior, CreditConfig, Draws, Epoch, ExperienceTracker, Learner, Outcome, Policy, Sampling,
-    arm_key, arm_name, score_state,
+    ArmChoice, BetaPosterior, CreditConfig, Draws, Epoch, ExperienceTracker, Learner, Outcome, Play, Policy, Sampling,
+    arm_key, arm_name, named_arm_key, score_state,
 };
 pub use skills::Intent;
 
@@ -746,5 +746,34 @@ mod tests {
             out.decision.root.children[1].children[0].robot_ids.len()
         };
         assert!(count(0.1) > count(1.0), "{} vs {}", count(0.1), count(1.0));
+    }
+
+    /// With experience that direct play does better in the situation, the attack plays direct (no
+    /// receivers, no passing game); without a policy, and with the passing game switched off, as the
+    /// decision says.
+    #[test]
+    fn a_policy_chooses_the_play() {
+        let attack = |arms: &[(&str, f64, f64)], disable: &[&str]| {
+            let mut config = AiConfig::new(Team::Blue, Side::Negative, FieldGeometry::division_b());
+            for (arm, alpha, beta) in arms {
+                config.policy.arms.insert((*arm).into(), BetaPosterior::new(*alpha, *beta));
+            }
+            config.disabled = disable.iter().map(|b| b.to_string()).collect();
+            let mut ai = Ai::new(config);
+            ai.on_referee(&referee(RefereeCommand::ForceStart));
+            let out = ai.tick(&world((500.0, -300.0)));
+            let attack = out.decision.root.children[1].children[0].clone();
+            let situation = attack.reason.rsplit_once("situation ").unwrap().1.to_owned();
+            (attack, situation)
+        };
+        let (plain, situation) = attack(&[], &[]);
+        assert!(plain.reason.contains("; play passing;"), "{}", plain.reason);
+        let key = |play: Play| named_arm_key(&play.arm_name(), &situation, "level");
+        let (learnt, _) = attack(&[(&key(Play::Passing), 300.0, 700.0), (&key(Play::Direct), 700.0, 300.0)], &[]);
+        assert!(learnt.reason.contains("; play direct;"), "{}", learnt.reason);
+        let receivers = |n: &DecisionNode| n.children.iter().any(|c| c.behaviour == "passing_game");
+        assert!(receivers(&plain) && !receivers(&learnt), "{plain:?}\n{learnt:?}");
+        let (off, _) = attack(&[], &["passing_game"]);
+        assert!(off.reason.contains("; play direct;"), "{}", off.reason);
     }
 }

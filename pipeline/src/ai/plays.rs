@@ -4,7 +4,7 @@
 
 use super::eval::{best_shot, lane_clearance, logistic, travel_time_s};
 use super::skills::{self, Aim, Intent};
-use super::{Ctx, Phase};
+use super::{Ctx, Phase, Play};
 use crate::geom::{Vec2, wrap_angle};
 use crate::{Alternative, DecisionNode, Side, TimeNs};
 use std::collections::BTreeMap;
@@ -403,7 +403,6 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
     let p_ball = ball_chance(ctx, Some(handler));
     let ball = ctx.ball.unwrap_or(Vec2::ZERO);
     let direct_q = shot_quality(ctx, ball, Some(handler));
-    let passing = ctx.cfg.enabled("passing_game");
     let spots = receive_spots(ctx, mem, field.len().saturating_sub(1));
     mem.receive_spots = spots.iter().map(|s| s.0).collect();
     let threats = threats(ctx);
@@ -417,6 +416,16 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
     };
     let zone = zone_name(ctx, ball);
     let situation_key = format!("{situation}_{zone}");
+    // The play: passing unless experience says direct play does better here; a pass in flight is
+    // played out.
+    let play = if !ctx.cfg.enabled("passing_game") {
+        Play::Direct
+    } else if mem.pass.is_some() {
+        Play::Passing
+    } else {
+        ctx.draws.map_or(Play::Passing, |d| d.play(&situation_key))
+    };
+    let passing = play == Play::Passing;
     let attack_prior = ctx.cfg.policy.factor("attack", &situation_key);
     let defence_prior = ctx.cfg.policy.factor("defence", &situation_key);
     let n = field.len();
@@ -598,7 +607,10 @@ fn running(ctx: &Ctx, mem: &mut Memory, field: &[u8]) -> (DecisionNode, Vec<Inte
         "attack",
         &attack_ids,
         attack_est,
-        format!("handler {handler} reaches the ball first with p {p_ball:.2}; situation {situation_key}"),
+        format!(
+            "handler {handler} reaches the ball first with p {p_ball:.2}; play {}; situation {situation_key}",
+            play.word()
+        ),
     );
     attack.children = attack_children;
     let mut defence = node(

@@ -3,9 +3,11 @@
 //!
 //! A *decision epoch* starts once a second of running play: the split of
 //! the field robots between attack and defence (the arm, `attack_K` for K
-//! attackers) in the situation it was chosen in (offence, defence or a
-//! contested ball; the ball's third of the field; leading, level or
-//! trailing). Over the following horizon the [`ExperienceTracker`] watches
+//! attackers) and the attack's play (the arm `play_passing` or
+//! `play_direct`: passes to receivers, or shots and carries only), in the
+//! situation they were chosen in (offence, defence or a contested ball; the
+//! ball's third of the field; leading, level or trailing). Each epoch is one
+//! trial for both of its arms, so each family is learnt from every epoch. Over the following horizon the [`ExperienceTracker`] watches
 //! for outcomes (goals, shots on goal, possession won or lost) and credits
 //! each to every open epoch, discounted by the time since the epoch began;
 //! the epoch's reward in [0, 1] is a fractional Bernoulli trial for its arm.
@@ -16,7 +18,8 @@
 //! a success rate from each posterior once an epoch (Thompson sampling from
 //! a generator seeded by the pipeline's seed, so a replay draws the same
 //! numbers) and scales each split's success estimate by its draw relative
-//! to the other splits': arms that did well are chosen more often, without
+//! to the other splits'; the play with the better draw is played (passing
+//! while neither has evidence enough). Arms that did well are chosen more often, without
 //! losing the exploration the posterior's spread gives. With `online` on,
 //! closed epochs update the posteriors during the match. With `explore` on,
 //! splits with little or no experience draw from the prior as well, so a
@@ -194,29 +197,65 @@ impl Outcome {
     }
 }
 
-/// The arm and situation of one tick's split, read from its decision tree.
+/// How the attack plays the ball, the second family of arms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Play {
+    /// The handler passes to a receiver when that is clearly better than its shot.
+    Passing,
+    /// The handler shoots or carries the ball forward; the other attackers support.
+    Direct,
+}
+
+impl Play {
+    /// Both plays, the default first.
+    pub const ALL: [Play; 2] = [Play::Passing, Play::Direct];
+
+    /// Its word in the attack's reason.
+    pub fn word(self) -> &'static str {
+        match self {
+            Play::Passing => "passing",
+            Play::Direct => "direct",
+        }
+    }
+
+    /// Its arm's name: `play_passing` or `play_direct`.
+    pub fn arm_name(self) -> String {
+        format!("play_{}", self.word())
+    }
+
+    fn from_word(word: &str) -> Option<Play> {
+        Play::ALL.into_iter().find(|p| p.word() == word)
+    }
+}
+
+/// The arms and situation of one tick's split, read from its decision tree.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ArmChoice {
     /// Robots in the attack.
     pub attackers: usize,
+    /// The attack's play (`None` in logs recorded before the AI wrote it).
+    pub play: Option<Play>,
     /// The situation the split was weighed in: `offence|defence|contest` and the ball's zone, e.g. `offence_middle`.
     pub situation: String,
 }
 
 impl ArmChoice {
     /// The split of `decision`, if it holds one (only running play does). The AI writes the number of
-    /// attackers first in the split's reason and the situation last in the attack's; reading both back
-    /// from the tree lets the learner use logs recorded before any policy existed.
+    /// attackers first in the split's reason, and the play (`play direct`) and the situation last in the
+    /// attack's; reading them back from the tree lets the learner use logs recorded before any policy
+    /// existed.
     pub fn from_decision(decision: &Decision) -> Option<ArmChoice> {
         let split = find(&decision.root, "attack_defence")?;
         let attackers: usize = split.reason.split_whitespace().next()?.parse().ok()?;
         let attack = split.children.iter().find(|c| c.behaviour == "attack")?;
-        let (_, situation) = attack.reason.rsplit_once("situation ")?;
+        let (before, situation) = attack.reason.rsplit_once("situation ")?;
         let situation = situation.trim();
         if situation.is_empty() || situation.contains(char::is_whitespace) {
             return None;
         }
-        Some(ArmChoice { attackers, situation: situation.to_owned() })
+        let play = before.split(';').find_map(|part| Play::from_word(part.trim().strip_prefix("play ")?));
+        Some(ArmChoice { attackers, play, situation: situation.to_owned() })
     }
 }
 
@@ -241,9 +280,14 @@ pub fn score_state(ours: u32, theirs: u32) -> &'static str {
     }
 }
 
-/// The key of an arm in a situation: `attack_3/offence_middle_level`.
+/// The key of a split's arm in a situation: `attack_3/offence_middle_level`.
 pub fn arm_key(attackers: usize, situation: &str, score: &str) -> String {
-    format!("{}/{situation}_{score}", arm_name(attackers))
+    named_arm_key(&arm_name(attackers), situation, score)
+}
+
+/// The key of the arm named `arm` in a situation: `play_direct/offence_middle_level`.
+pub fn named_arm_key(arm: &str, situation: &str, score: &str) -> String {
+    format!("{arm}/{situation}_{score}")
 }
 
 /// One decision epoch and what followed it.
@@ -253,6 +297,9 @@ pub struct Epoch {
     pub start_ns: TimeNs,
     /// Robots in the attack.
     pub attackers: usize,
+    /// The attack's play, when the decision said.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub play: Option<Play>,
     /// The situation with the score, e.g. `offence_middle_level`.
     pub situation: String,
     /// Discounted sum of the outcomes' values.
@@ -270,9 +317,16 @@ impl Epoch {
         if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.5 }
     }
 
-    /// The key of its arm and situation.
+    /// The key of its split's arm and situation.
     pub fn key(&self) -> String {
         format!("{}/{}", arm_name(self.attackers), self.situation)
+    }
+
+    /// The keys of every arm it is a trial for: its split's and, when known, its play's.
+    pub fn keys(&self) -> Vec<String> {
+        let mut keys = vec![self.key()];
+        keys.extend(self.play.map(|p| format!("{}/{}", p.arm_name(), self.situation)));
+        keys
     }
 }
 
@@ -391,6 +445,7 @@ impl ExperienceTracker {
         self.open.push(Epoch {
             start_ns: now,
             attackers: arm.attackers,
+            play: arm.play,
             situation: format!("{}_{}", arm.situation, score_state(ours, theirs)),
             credit: 0.0,
             outcomes: BTreeMap::new(),
@@ -534,16 +589,30 @@ impl Draws {
     /// draw of the splits that have one, to the gain; 1 for splits without (when exploring, every split
     /// has one: an unseen split draws from the prior).
     pub fn factors(&self, situation: &str, attackers: &[usize]) -> Vec<f64> {
-        let theta: Vec<Option<f64>> = attackers
+        let arms: Vec<String> = attackers.iter().map(|&k| arm_name(k)).collect();
+        self.arm_factors(situation, &arms)
+    }
+
+    /// The play to use in `situation` (without the score): the one with the larger factor, passing
+    /// on a tie (as when neither play has a draw).
+    pub fn play(&self, situation: &str) -> Play {
+        let arms: Vec<String> = Play::ALL.iter().map(|p| p.arm_name()).collect();
+        let f = self.arm_factors(situation, &arms);
+        if f[1] > f[0] { Play::Direct } else { Play::Passing }
+    }
+
+    /// Factors for the arms named `arms` (one family) in `situation`, as [`Draws::factors`] says.
+    pub fn arm_factors(&self, situation: &str, arms: &[String]) -> Vec<f64> {
+        let theta: Vec<Option<f64>> = arms
             .iter()
-            .map(|&k| {
-                let key = arm_key(k, situation, self.score);
+            .map(|arm| {
+                let key = named_arm_key(arm, situation, self.score);
                 self.theta.get(&key).copied().or_else(|| self.prior_draw(&key))
             })
             .collect();
         let known: Vec<f64> = theta.iter().flatten().copied().collect();
         if known.len() < 2 {
-            return vec![1.0; attackers.len()];
+            return vec![1.0; arms.len()];
         }
         let mean = known.iter().sum::<f64>() / known.len() as f64;
         theta
@@ -610,8 +679,10 @@ impl Learner {
         if self.policy.online {
             self.tracker.on_world(world, own_side, field);
             for e in self.tracker.take_closed() {
-                let prior = self.posteriors.get(&e.key()).copied().unwrap_or(self.policy.prior);
-                self.posteriors.insert(e.key(), prior.updated(e.reward(), self.policy.online_weight));
+                for key in e.keys() {
+                    let prior = self.posteriors.get(&key).copied().unwrap_or(self.policy.prior);
+                    self.posteriors.insert(key, prior.updated(e.reward(), self.policy.online_weight));
+                }
                 self.updates += 1;
             }
         }
@@ -692,8 +763,11 @@ mod tests {
             alternatives: Vec::<Alternative>::new(),
             children,
         };
-        let attack =
-            node("attack", format!("handler 1 reaches the ball first with p 0.70; situation {situation}"), vec![]);
+        let attack = node(
+            "attack",
+            format!("handler 1 reaches the ball first with p 0.70; play direct; situation {situation}"),
+            vec![],
+        );
         let split =
             node("attack_defence", format!("{attackers} attacking, 2 defending scored 0.5 (offence)"), vec![attack]);
         Decision { now_ns: TimeNs::from_millis(now_ms), root: node("match", "running".into(), vec![split]) }
@@ -711,11 +785,17 @@ mod tests {
         }
     }
 
-    /// The arm and situation come back out of a decision tree as the AI writes it.
+    /// The arms and situation come back out of a decision tree as the AI writes it; a tree from
+    /// before the play was written gives the split alone.
     #[test]
-    fn arm_choice_reads_the_split() {
+    fn arm_choice_reads_the_split_and_the_play() {
         let d = decision(0, 3, "offence_middle");
-        assert_eq!(ArmChoice::from_decision(&d), Some(ArmChoice { attackers: 3, situation: "offence_middle".into() }));
+        let choice = ArmChoice { attackers: 3, play: Some(Play::Direct), situation: "offence_middle".into() };
+        assert_eq!(ArmChoice::from_decision(&d), Some(choice.clone()));
+        let mut old = d.clone();
+        old.root.children[0].children[0].reason =
+            "handler 1 reaches the ball first with p 0.70; situation offence_middle".into();
+        assert_eq!(ArmChoice::from_decision(&old), Some(ArmChoice { play: None, ..choice }));
         let mut halted = d.clone();
         halted.root.children.clear();
         assert_eq!(ArmChoice::from_decision(&halted), None);
@@ -741,6 +821,7 @@ mod tests {
         assert_eq!(closed.len(), 1);
         let e = &closed[0];
         assert_eq!((e.attackers, e.situation.as_str()), (2, "offence_middle_level"));
+        assert_eq!(e.keys(), ["attack_2/offence_middle_level", "play_direct/offence_middle_level"]);
         assert!((e.credit - 0.5).abs() < 1e-12, "{}", e.credit);
         assert!((e.reward() - 0.75).abs() < 1e-12);
         assert_eq!(e.outcomes[&Outcome::GoalFor], 1);
@@ -796,6 +877,25 @@ mod tests {
         assert_eq!(f[0], 1.0);
         assert!((f[1] - 1.2).abs() < 1e-12 && (f[2] - 0.8).abs() < 1e-12, "{f:?}");
         assert_eq!(d.factors("defence_middle", &[1, 2, 3]), vec![1.0; 3]);
+    }
+
+    /// The play with the better draw is played; without draws for both, or on a tie, passing.
+    #[test]
+    fn the_play_follows_the_better_draw() {
+        let draws = |passing: Option<f64>, direct: Option<f64>| {
+            let mut theta = BTreeMap::new();
+            for (play, t) in [(Play::Passing, passing), (Play::Direct, direct)] {
+                if let Some(t) = t {
+                    theta.insert(named_arm_key(&play.arm_name(), "offence_middle", "level"), t);
+                }
+            }
+            Draws { score: "level", theta, gain: 4.0, explore: None }
+        };
+        assert_eq!(draws(Some(0.50), Some(0.52)).play("offence_middle"), Play::Direct);
+        assert_eq!(draws(Some(0.52), Some(0.50)).play("offence_middle"), Play::Passing);
+        assert_eq!(draws(Some(0.5), Some(0.5)).play("offence_middle"), Play::Passing);
+        assert_eq!(draws(None, Some(0.9)).play("offence_middle"), Play::Passing);
+        assert_eq!(draws(Some(0.50), Some(0.52)).play("defence_middle"), Play::Passing);
     }
 
     /// Exploring, every split gets a draw, an unseen one from the prior: the same for the same seed
