@@ -6,11 +6,12 @@
 //! attackers) and the attack's play (the arm `play_passing` or
 //! `play_direct`: passes to receivers, or shots and carries only), in the
 //! situation they were chosen in (offence, defence or a contested ball; the
-//! ball's third of the field; leading, level or trailing). Each epoch is one
-//! trial for both of its arms, so each family is learnt from every epoch. Over the following horizon the [`ExperienceTracker`] watches
-//! for outcomes (goals, shots on goal, possession won or lost) and credits
-//! each to every open epoch, discounted by the time since the epoch began;
-//! the epoch's reward in [0, 1] is a fractional Bernoulli trial for its arm.
+//! ball's third of the field; leading, level or trailing). Over the
+//! following horizon the [`ExperienceTracker`] watches for outcomes (goals,
+//! shots on goal, possession won or lost) and credits each to every open
+//! epoch, discounted by the time since the epoch began; the epoch's reward in
+//! [0, 1] is a fractional Bernoulli trial for each of its two arms, so both
+//! families learn from every epoch.
 //! The same tracker runs offline over logs (the learner in `analyzer`) and
 //! online inside the AI, so both see the same epochs and rewards.
 //!
@@ -19,11 +20,12 @@
 //! a generator seeded by the pipeline's seed, so a replay draws the same
 //! numbers) and scales each split's success estimate by its draw relative
 //! to the other splits'; the play with the better draw is played (passing
-//! while neither has evidence enough). Arms that did well are chosen more often, without
-//! losing the exploration the posterior's spread gives. With `online` on,
-//! closed epochs update the posteriors during the match. With `explore` on,
-//! splits with little or no experience draw from the prior as well, so a
-//! split the heuristic never picks still gets tried in training matches.
+//! until both plays have evidence enough). Arms that did well are chosen
+//! more often, without losing the exploration the posterior's spread gives.
+//! With `online` on, closed epochs update the posteriors during the match.
+//! With `explore` on, arms with little or no experience draw from the prior
+//! as well, so a split or play the heuristic never picks still gets tried in
+//! training matches.
 //!
 //! ```
 //! use pipeline::ai::BetaPosterior;
@@ -319,14 +321,18 @@ impl Epoch {
 
     /// The key of its split's arm and situation.
     pub fn key(&self) -> String {
-        format!("{}/{}", arm_name(self.attackers), self.situation)
+        self.key_of(&arm_name(self.attackers))
     }
 
     /// The keys of every arm it is a trial for: its split's and, when known, its play's.
     pub fn keys(&self) -> Vec<String> {
         let mut keys = vec![self.key()];
-        keys.extend(self.play.map(|p| format!("{}/{}", p.arm_name(), self.situation)));
+        keys.extend(self.play.map(|p| self.key_of(&p.arm_name())));
         keys
+    }
+
+    fn key_of(&self, arm: &str) -> String {
+        format!("{arm}/{}", self.situation)
     }
 }
 
@@ -594,7 +600,7 @@ impl Draws {
     }
 
     /// The play to use in `situation` (without the score): the one with the larger factor, passing
-    /// on a tie (as when neither play has a draw).
+    /// on a tie (as when either play has no draw).
     pub fn play(&self, situation: &str) -> Play {
         let arms: Vec<String> = Play::ALL.iter().map(|p| p.arm_name()).collect();
         let f = self.arm_factors(situation, &arms);
