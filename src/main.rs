@@ -8,6 +8,11 @@ use pipeline::{Team, TimeNs};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+// The pipeline makes and drops many small values a tick (decision trees, paths, messages); the
+// system allocator spends a tenth of a check in them.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// wingers: a RoboCup Small Size League team that records, replays and checks every match.
 #[derive(Parser)]
 #[command(version, about, long_about = None, propagate_version = true)]
