@@ -147,9 +147,17 @@ pub struct Pipeline {
     world: WorldModel,
     ai: Ai,
     planners: BTreeMap<u8, ErrtPlanner>,
-    /// The field-frame velocity each robot was last told, mm/s: the ramp starts there.
-    last_velocity: BTreeMap<u8, (f64, f64)>,
+    /// The field-frame velocity each robot was last told: the ramp starts there.
+    last_velocity: BTreeMap<u8, LastVelocity>,
     packet_seq: u32,
+}
+
+/// A robot's last commanded field-frame velocity, mm/s: the path's part of it (ramped under the
+/// acceleration limit) and all of it as sent (with a moving target's velocity on top).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct LastVelocity {
+    ramped: (f64, f64),
+    sent: (f64, f64),
 }
 
 impl Pipeline {
@@ -231,6 +239,7 @@ impl Pipeline {
     pub fn tick_staged(&mut self, tick: &Tick, done: &mut dyn FnMut(TickStage)) -> TickOutput {
         let now_ns = tick.now_ns;
         let world = self.world.predict(now_ns);
+        self.world.remember(&world);
         done(TickStage::World);
         let ai = self.ai.tick(&world);
         done(TickStage::Ai);
@@ -277,7 +286,7 @@ impl Pipeline {
             ..intent.clone()
         };
         if intent.halt {
-            self.last_velocity.insert(intent.robot_id, (0.0, 0.0));
+            self.last_velocity.insert(intent.robot_id, LastVelocity::default());
             return stop;
         }
         let path = if intent.direct {
@@ -329,8 +338,13 @@ impl Pipeline {
         // tick behind, and ramping from it would halve the acceleration. A robot far off its
         // command (blocked, pushed) ramps from where it really is.
         let measured = (me.vx_mm_per_s, me.vy_mm_per_s);
+        // Ramped from the path's own part of the last command, without the moving target's velocity
+        // that went on top of it: ramped from the sum, that velocity would be added again every
+        // interval, and a robot after a rolling ball would speed up along it without end.
         let current = match self.last_velocity.get(&intent.robot_id) {
-            Some(&(lx, ly)) if libm::hypot(lx - measured.0, ly - measured.1) < RAMP_TRUST_MM_PER_S => (lx, ly),
+            Some(last) if libm::hypot(last.sent.0 - measured.0, last.sent.1 - measured.1) < RAMP_TRUST_MM_PER_S => {
+                last.ramped
+            }
             _ => measured,
         };
         let (mut vx, mut vy) = velocity_towards(&path, current, &limits, dt_s);
@@ -342,6 +356,7 @@ impl Pipeline {
         if speed > cap && speed > 0.0 {
             (vx, vy) = (vx * cap / speed, vy * cap / speed);
         }
+        let ramped = (vx, vy);
         // A moving target: as much of its own velocity on top as goes our way along the path
         // (a ball kicked away must not drag the robot off its path), within the speed limit.
         // Close to the target the whole of it: the robot then moves with the ball it lines up on.
@@ -373,7 +388,8 @@ impl Pipeline {
         let mid_heading = me.heading_rad + omega * dt_s * 0.5;
         let body = Vec2::new(vx, vy).rotate(-mid_heading);
         let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
-        self.last_velocity.insert(intent.robot_id, (finite(vx), finite(vy)));
+        let last = LastVelocity { ramped: (finite(ramped.0), finite(ramped.1)), sent: (finite(vx), finite(vy)) };
+        self.last_velocity.insert(intent.robot_id, last);
         RobotCommand {
             robot_id: intent.robot_id,
             forward_mm_per_s: finite(body.x),
@@ -507,6 +523,7 @@ mod tests {
             heading_sigma_rad: 0.01,
             age_ns: TimeNs::ZERO,
             seen_by_cameras: vec![0],
+            unseen: false,
         };
         let world = WorldState {
             now_ns: TimeNs::ZERO,
@@ -528,6 +545,50 @@ mod tests {
         intent.avoid_defence_areas = false;
         let goalie = brain.command_for(&intent, &me, &world);
         assert!(field_vx(&goalie) > v + 100.0, "goalie {} field player {v}", field_vx(&goalie));
+    }
+
+    /// A robot after a target that moves across its path (a rolling ball it comes round) takes on
+    /// the target's velocity once, not once more every interval: driven as told for a second, it
+    /// moves along with the target no faster than the target does.
+    #[test]
+    fn a_moving_target_s_velocity_is_added_once() {
+        let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
+        let mut me = RobotState {
+            team: Team::Blue,
+            robot_id: 1,
+            x_mm: 0.0,
+            y_mm: 0.0,
+            heading_rad: 0.0,
+            vx_mm_per_s: 0.0,
+            vy_mm_per_s: 0.0,
+            omega_rad_per_s: 0.0,
+            position_sigma_mm: 1.0,
+            heading_sigma_rad: 0.01,
+            age_ns: TimeNs::ZERO,
+            seen_by_cameras: vec![0],
+            unseen: false,
+        };
+        let target_vel = Vec2::new(500.0, 0.0);
+        let dt_s = brain.config.command_interval_ns.as_secs_f64();
+        for k in 0..30 {
+            let t_s = f64::from(k) * dt_s;
+            let world = WorldState {
+                now_ns: TimeNs((t_s * 1e9) as i64),
+                robots: vec![me.clone()],
+                ball: None,
+                possession: crate::Possession::Free,
+                stale_camera_ids: vec![],
+            };
+            let mut intent = Intent::halt(1, Vec2::new(target_vel.x * t_s, -1000.0), 0.0);
+            (intent.halt, intent.direct, intent.max_speed_mm_per_s, intent.target_vel) =
+                (false, true, 2500.0, target_vel);
+            let c = brain.command_for(&intent, &me, &world);
+            // Heading 0 throughout: forward is +x, left is +y. The robot does as it is told.
+            (me.vx_mm_per_s, me.vy_mm_per_s) = (c.forward_mm_per_s, c.left_mm_per_s);
+            (me.x_mm, me.y_mm) = (me.x_mm + me.vx_mm_per_s * dt_s, me.y_mm + me.vy_mm_per_s * dt_s);
+            assert!(me.vx_mm_per_s <= target_vel.x + 1.0, "tick {k}: {me:?}");
+        }
+        assert!(me.vy_mm_per_s < -100.0 || (me.y_mm + 1000.0).abs() < 50.0, "{me:?}");
     }
 
     /// A field robot caught behind the goal line beside the goal leaves the keep-out sideways,

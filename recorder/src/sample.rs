@@ -284,6 +284,7 @@ impl SampleStream {
                 heading_sigma_rad: 0.01,
                 age_ns: TimeNs::from_millis(12),
                 seen_by_cameras: vec![u8::from(x_mm > 0.0) % spec.cameras.max(1)],
+                unseen: false,
             })
             .collect();
         push(

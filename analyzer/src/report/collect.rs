@@ -527,6 +527,7 @@ mod tests {
                 heading_sigma_rad: 0.01,
                 age_ns: TimeNs::ZERO,
                 seen_by_cameras: vec![0],
+                unseen: false,
             }],
             ball: None,
             possession: Possession::Free,

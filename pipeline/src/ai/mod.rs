@@ -418,7 +418,15 @@ impl Ai {
             vel: Vec2::new(r.vx_mm_per_s, r.vy_mm_per_s),
             heading_rad: r.heading_rad,
         };
-        let mut ours: Vec<Body> = world.robots.iter().filter(|r| r.team == self.config.our_team).map(body).collect();
+        let mut ours: Vec<Body> =
+            world.robots.iter().filter(|r| r.team == self.config.our_team && !r.unseen).map(body).collect();
+        // Out of every camera's view: only driven back into it, never given a part in the play.
+        let unseen: Vec<(Body, TimeNs)> = world
+            .robots
+            .iter()
+            .filter(|r| r.team == self.config.our_team && r.unseen)
+            .map(|r| (body(r), r.age_ns))
+            .collect();
         let mut theirs: Vec<Body> = world.robots.iter().filter(|r| r.team != self.config.our_team).map(body).collect();
         ours.sort_by_key(|b| b.robot_id);
         theirs.sort_by_key(|b| b.robot_id);
@@ -441,7 +449,12 @@ impl Ai {
             theirs,
             draws: self.learner.as_ref().map(Learner::draws),
         };
-        let (root, mut intents) = plays::root(&ctx, &mut self.memory);
+        let (mut root, mut intents) = plays::root(&ctx, &mut self.memory);
+        if !unseen.is_empty() {
+            let (node, mut back) = plays::back_into_view(&ctx, &unseen);
+            root.children.push(node);
+            intents.append(&mut back);
+        }
         intents.sort_by_key(|i| i.robot_id);
         let decision = Decision { now_ns: world.now_ns, root };
         if let Some(l) = &mut self.learner {
@@ -470,6 +483,7 @@ mod tests {
             heading_sigma_rad: 0.01,
             age_ns: TimeNs::ZERO,
             seen_by_cameras: vec![0],
+            unseen: false,
         }
     }
 
@@ -530,6 +544,41 @@ mod tests {
         assert_eq!(out.intents.len(), 6);
         assert!(out.intents.iter().all(|i| i.halt));
         assert_eq!(out.decision.root.behaviour, "halt");
+    }
+
+    /// Our robot out of every camera's view (behind their goal line, against the wall) takes no part
+    /// in the play: it is driven back to a legal spot inside the field lines, slowly, facing as it
+    /// is; the others share the roles; on a halt it stands still too.
+    #[test]
+    fn a_robot_out_of_view_is_driven_back_into_it() {
+        let f = FieldGeometry::division_b();
+        let mut ai = ai();
+        ai.on_referee(&referee(RefereeCommand::ForceStart));
+        let mut w = world((1000.0, 0.0));
+        let lost = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 4).expect("robot 4");
+        let wall_x_mm = f.half_length_mm() + f.boundary_mm - 90.0;
+        (lost.x_mm, lost.y_mm, lost.heading_rad) = (wall_x_mm, 1300.0, 0.5);
+        (lost.unseen, lost.seen_by_cameras, lost.age_ns) = (true, vec![], TimeNs::from_millis(2500));
+        let out = ai.tick(&w);
+        assert_eq!(out.intents.len(), 6);
+        let back = out.intents.iter().find(|i| i.robot_id == 4).expect("an intent for robot 4");
+        assert_eq!(back.action, "back into view");
+        assert!(back.target.x < f.half_length_mm() - 250.0, "{:?}", back.target);
+        assert!(!f.near_defence_area(Side::Positive, back.target.point(), 90.0), "{:?}", back.target);
+        assert!(back.max_speed_mm_per_s <= 1000.0 && (back.face_rad - 0.5).abs() < 1e-9);
+        let node = out.decision.root.children.iter().find(|c| c.behaviour == "back_into_view").expect("node");
+        assert_eq!(node.robot_ids, vec![4]);
+        assert!(node.reason.contains("2.5 s"), "{}", node.reason);
+        // Nobody else is given robot 4, and the root's robots are the ones in play.
+        let mut in_play = Vec::new();
+        leaves(&out.decision.root.children[1], &mut in_play);
+        assert!(in_play.iter().all(|n| !n.robot_ids.contains(&4)));
+        assert!(!out.decision.root.robot_ids.contains(&4));
+
+        ai.on_referee(&RefereeUpdate { command_seq: 2, ..referee(RefereeCommand::Halt) });
+        let out = ai.tick(&w);
+        assert!(out.intents.iter().all(|i| i.halt));
+        assert_eq!(out.intents.len(), 6);
     }
 
     /// When play is stopped no robot is sent within 500 mm of the ball.

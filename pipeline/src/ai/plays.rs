@@ -4,7 +4,7 @@
 
 use super::eval::{best_shot, lane_clearance, logistic, travel_time_s};
 use super::skills::{self, Aim, Intent};
-use super::{Ctx, Phase, Play};
+use super::{Body, Ctx, Phase, Play};
 use crate::geom::{Vec2, wrap_angle};
 use crate::{Alternative, DecisionNode, Side, TimeNs};
 use std::collections::BTreeMap;
@@ -105,6 +105,33 @@ pub(super) fn root(ctx: &Ctx, mem: &mut Memory) -> (DecisionNode, Vec<Intent>) {
     let mut root = node(behaviour, &all, estimate, reason);
     root.children = children;
     (root, intents)
+}
+
+/// How far inside the field lines a robot out of view is sent, millimetres: well within the
+/// cameras' sight, whatever its dead reckoning got wrong.
+const BACK_IN_VIEW_INSET_MM: f64 = 300.0;
+/// The speed it goes there at, millimetres per second: slow enough that its wheels do as told.
+const BACK_IN_VIEW_MM_PER_S: f64 = 1000.0;
+
+/// Our robots out of every camera's view (each with the time since it was last seen): each drives
+/// by dead reckoning to the nearest legal spot a little inside the field lines, where the cameras
+/// see it again, facing as it is (a turn would add to the reckoning's error); still on a halt.
+pub(super) fn back_into_view(ctx: &Ctx, unseen: &[(Body, TimeNs)]) -> (DecisionNode, Vec<Intent>) {
+    let ids: Vec<u8> = unseen.iter().map(|(b, _)| b.robot_id).collect();
+    let intents = unseen
+        .iter()
+        .map(|(b, _)| {
+            if ctx.phase == Phase::Halt {
+                return Intent::halt(b.robot_id, b.pos, b.heading_rad);
+            }
+            let spot = ctx.cfg.field_clamp(b.pos, ctx.cfg.field.boundary_mm + BACK_IN_VIEW_INSET_MM);
+            let go = Intent::go_to(ctx, b.robot_id, spot, b.heading_rad, "back into view");
+            Intent { max_speed_mm_per_s: go.max_speed_mm_per_s.min(BACK_IN_VIEW_MM_PER_S), ..go }
+        })
+        .collect();
+    let longest_s = unseen.iter().map(|(_, age)| age.as_secs_f64()).fold(0.0, f64::max);
+    let reason = format!("out of every camera's view (up to {longest_s:.1} s): driven back into it by dead reckoning");
+    (node("back_into_view", &ids, 1.0, reason), intents)
 }
 
 /// A field player's intent, unless it would touch the ball while partly inside a defence area

@@ -45,6 +45,11 @@ pub struct RobotState {
     pub age_ns: TimeNs,
     /// Cameras that saw it in its last update, sorted.
     pub seen_by_cameras: Vec<u8>,
+    /// One of our robots out of every camera's view for longer than the track timeout: where it
+    /// is and how it moves are dead reckoning from the commands sent since it was last seen
+    /// (`age_ns` ago). Absent (false) for every tracked robot, and in logs written before it existed.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub unseen: bool,
 }
 
 /// The tracked ball.

@@ -152,19 +152,39 @@ const BALL_PREDICT_STEP_S: f64 = 0.001;
 /// millimetre (`wingers eval tracking`), where the ball's, kept at the physics step, moved by tenths.
 const ROBOT_PREDICT_STEP_S: f64 = 0.002;
 
+/// How long one of our robots out of every camera's view is kept by dead reckoning from its
+/// commands, from its last detection: long enough to be driven back into view (a robot pushed
+/// against a wall the cameras do not see stays there for good once it is dropped), short enough
+/// that a robot taken off the field does not linger.
+const UNSEEN_MEMORY_NS: i64 = 10_000_000_000;
+/// How fast the position uncertainty of a robot out of view grows, millimetres per second of dead
+/// reckoning: wheel slip and pushes are not in its commands.
+const UNSEEN_SIGMA_GROWTH_MM_PER_S: f64 = 200.0;
+
+/// One of our robots as last predicted, to be carried on from its commands once out of view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LastKnown {
+    motion: Motion,
+    /// Capture time of its last detection.
+    seen_ns: TimeNs,
+    position_sigma_mm: f64,
+    heading_sigma_rad: f64,
+}
+
 /// The tracked world and its prediction to the tick time.
 #[derive(Debug, Clone)]
 pub struct WorldModel {
     config: WorldConfig,
     tracker: Tracker,
     commands: BTreeMap<u8, VecDeque<Sent>>,
+    last_known: BTreeMap<u8, LastKnown>,
 }
 
 impl WorldModel {
     /// An empty world.
     pub fn new(config: WorldConfig) -> WorldModel {
         let tracker = Tracker::new(config.tracking.clone(), config.field.clone());
-        WorldModel { config, tracker, commands: BTreeMap::new() }
+        WorldModel { config, tracker, commands: BTreeMap::new(), last_known: BTreeMap::new() }
     }
 
     /// The configuration.
@@ -225,9 +245,10 @@ impl WorldModel {
         now_ns.0 - time_ns.0 <= self.config.tracking.track_timeout_ns.0
     }
 
-    /// The world predicted to `now_ns`.
+    /// The world predicted to `now_ns`. Our robots out of view since the last
+    /// [`remember`](WorldModel::remember) are in it too, marked `unseen`, carried on by their commands.
     pub fn predict(&self, now_ns: TimeNs) -> WorldState {
-        let robots: Vec<RobotState> = self
+        let mut robots: Vec<RobotState> = self
             .tracker
             .robots()
             .filter(|t| self.alive(t.time_ns(), now_ns))
@@ -238,7 +259,70 @@ impl WorldModel {
             .ball()
             .filter(|b| self.alive(b.time_ns(), now_ns))
             .map(|b| ball::predict(b, now_ns, &self.config, &robots, &self.tracker));
+        let tracked = robots.len();
+        for (&robot_id, known) in &self.last_known {
+            let ours = |r: &RobotState| r.team == self.config.our_team && r.robot_id == robot_id;
+            if now_ns.0 - known.seen_ns.0 <= UNSEEN_MEMORY_NS && !robots[..tracked].iter().any(ours) {
+                robots.push(self.reckon(robot_id, known, now_ns));
+            }
+        }
+        if robots.len() > tracked {
+            robots.sort_by_key(|r| (r.team, r.robot_id));
+        }
         self.state(now_ns, robots, ball)
+    }
+
+    /// Keeps where our robots are in `world` (the latest [`predict`](WorldModel::predict)), so that
+    /// one that goes out of every camera's view is carried on from there by its commands.
+    pub fn remember(&mut self, world: &WorldState) {
+        self.last_known.clear();
+        for r in world.robots.iter().filter(|r| r.team == self.config.our_team) {
+            let motion = Motion {
+                at_ns: world.now_ns,
+                pos: [r.x_mm, r.y_mm],
+                vel: [r.vx_mm_per_s, r.vy_mm_per_s],
+                heading_rad: r.heading_rad,
+                omega_rad_per_s: r.omega_rad_per_s,
+            };
+            let known = LastKnown {
+                motion,
+                seen_ns: TimeNs(world.now_ns.0 - r.age_ns.0),
+                position_sigma_mm: r.position_sigma_mm,
+                heading_sigma_rad: r.heading_sigma_rad,
+            };
+            self.last_known.insert(r.robot_id, known);
+        }
+    }
+
+    /// Our robot `robot_id` out of view, carried from where it was last known to `now_ns` by the
+    /// commands in force (or at its last velocity before any).
+    fn reckon(&self, robot_id: u8, known: &LastKnown, now_ns: TimeNs) -> RobotState {
+        let m = known.motion;
+        let dt_s = seconds_between(m.at_ns, now_ns).max(0.0);
+        let (pos, vel, heading_rad, omega_rad_per_s) = match self.commands.get(&robot_id) {
+            Some(sent) if !sent.is_empty() && now_ns > m.at_ns => drive(&self.config, m, now_ns, sent),
+            _ => {
+                let mut vel = m.vel;
+                let pos = [m.pos[0] + m.vel[0] * dt_s, m.pos[1] + m.vel[1] * dt_s];
+                let pos = inside_walls(&self.config, pos, &mut vel);
+                (pos, vel, m.heading_rad + m.omega_rad_per_s * dt_s, m.omega_rad_per_s)
+            }
+        };
+        RobotState {
+            team: self.config.our_team,
+            robot_id,
+            x_mm: pos[0],
+            y_mm: pos[1],
+            heading_rad: wrap_angle(heading_rad),
+            vx_mm_per_s: vel[0],
+            vy_mm_per_s: vel[1],
+            omega_rad_per_s,
+            position_sigma_mm: known.position_sigma_mm + UNSEEN_SIGMA_GROWTH_MM_PER_S * dt_s,
+            heading_sigma_rad: known.heading_sigma_rad,
+            age_ns: TimeNs((now_ns.0 - known.seen_ns.0).max(0)),
+            seen_by_cameras: Vec::new(),
+            unseen: true,
+        }
     }
 
     /// The filter without prediction: every track at the capture time of its last detection
@@ -299,6 +383,7 @@ impl WorldModel {
             heading_sigma_rad: libm::sqrt(var_h.max(0.0)),
             age_ns: TimeNs((now_ns.0 - t.time_ns().0).max(0)),
             seen_by_cameras: t.seen_by(c.seen_window_ns),
+            unseen: false,
         }
     }
 
@@ -308,7 +393,7 @@ impl WorldModel {
         let sent = self.commands.get(&t.robot_id).filter(|s| ours && !s.is_empty());
         match sent {
             Some(sent) if dt > 0.0 => {
-                let (pos, vel, heading, omega) = drive(&self.config, t, now_ns, sent);
+                let (pos, vel, heading, omega) = drive(&self.config, Motion::of_track(t), now_ns, sent);
                 self.robot_state(t, now_ns, pos, Some((vel, omega)), heading)
             }
             _ => {
@@ -327,8 +412,10 @@ impl WorldModel {
     fn possession(&self, robots: &[RobotState], ball: &BallState) -> Possession {
         let lim = &self.config.robot;
         let reach = lim.front_mm + self.config.ball.radius_mm + self.config.possession_gap_mm;
+        // A robot out of view is only where its commands would have taken it: it holds nothing.
         let mut holders: Vec<(f64, Team, u8)> = robots
             .iter()
+            .filter(|r| !r.unseen)
             .filter_map(|r| {
                 let (dx, dy) = (ball.x_mm - r.x_mm, ball.y_mm - r.y_mm);
                 let (s, c) = (libm::sin(r.heading_rad), libm::cos(r.heading_rad));
@@ -365,18 +452,37 @@ fn inside_walls(config: &WorldConfig, pos: [f64; 2], vel: &mut [f64; 2]) -> [f64
     out
 }
 
-/// Our robot from its track's time to `now_ns`: each command in force, reached under the limits.
-fn drive(
-    config: &WorldConfig,
-    t: &RobotTrack,
-    now_ns: TimeNs,
-    sent: &VecDeque<Sent>,
-) -> ([f64; 2], [f64; 2], f64, f64) {
+/// Where one of our robots is and how it moves at one moment: where a prediction from its
+/// commands starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Motion {
+    at_ns: TimeNs,
+    pos: [f64; 2],
+    vel: [f64; 2],
+    heading_rad: f64,
+    omega_rad_per_s: f64,
+}
+
+impl Motion {
+    /// A track's filtered state at its own time.
+    fn of_track(t: &RobotTrack) -> Motion {
+        Motion {
+            at_ns: t.time_ns(),
+            pos: [t.x.position(), t.y.position()],
+            vel: [t.x.velocity(), t.y.velocity()],
+            heading_rad: t.heading.position(),
+            omega_rad_per_s: t.heading.velocity(),
+        }
+    }
+}
+
+/// Our robot from `start` to `now_ns`: each command in force, reached under the limits.
+fn drive(config: &WorldConfig, start: Motion, now_ns: TimeNs, sent: &VecDeque<Sent>) -> ([f64; 2], [f64; 2], f64, f64) {
     let lim = &config.robot;
-    let (mut px, mut py) = (t.x.position(), t.y.position());
-    let (mut vx, mut vy) = (t.x.velocity(), t.y.velocity());
-    let (mut heading, mut omega) = (t.heading.position(), t.heading.velocity());
-    let mut at = t.time_ns();
+    let [mut px, mut py] = start.pos;
+    let [mut vx, mut vy] = start.vel;
+    let (mut heading, mut omega) = (start.heading_rad, start.omega_rad_per_s);
+    let mut at = start.at_ns;
     let step_ns = (ROBOT_PREDICT_STEP_S * 1e9) as i64;
     // The same command and heading from one step to the next give the same target and turn:
     // kept by their bits, so a step computes them only when they change.
@@ -445,7 +551,7 @@ fn commanded_shift(
     let sent = commands.get(&t.robot_id)?;
     sent.front().filter(|s| s.at_ns <= t.time_ns())?;
     let dt = seconds_between(t.time_ns(), to_ns);
-    let (pos, vel, heading, omega) = drive(config, t, to_ns, sent);
+    let (pos, vel, heading, omega) = drive(config, Motion::of_track(t), to_ns, sent);
     let (vx, vy, w) = (t.x.velocity(), t.y.velocity(), t.heading.velocity());
     Some(CommandedShift {
         position_mm: [pos[0] - (t.x.position() + vx * dt), pos[1] - (t.y.position() + vy * dt)],

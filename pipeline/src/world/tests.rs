@@ -512,3 +512,81 @@ fn collision_next_to_a_stale_teammate_is_not_a_misread_id() {
     assert!((me.x_mm - x_at(40)).abs() < 5.0 && me.vx_mm_per_s.abs() < 300.0, "{me:?}");
     assert_eq!(w.tracker().robots().find(|t| t.robot_id == 1).map(|t| t.time_ns()), Some(TimeNs(49 * FRAME_NS)));
 }
+
+/// Our robot out of every camera's view stays in the world past the track timeout, marked unseen,
+/// carried on by the commands it is sent (here back towards the field) and never holding the
+/// ball; seen again it is a tracked robot once more; out of view for longer than the memory, it
+/// is dropped. An opponent out of view is dropped at the timeout as before.
+#[test]
+fn our_robot_out_of_view_is_carried_on_by_its_commands() {
+    let mut w = world();
+    let tick_ns = 33_333_333;
+    let at = |k: u32| TimeNs(i64::from(k) * FRAME_NS);
+    for k in 0..30u32 {
+        let robots = vec![robot(Team::Blue, 1, 2000.0, 0.0, 0.0), robot(Team::Yellow, 2, -1000.0, 0.0, 0.0)];
+        w.on_detections(&frame(0, k, robots, vec![ball(2100.0, 0.0)]));
+    }
+    let back = |now_ns: TimeNs| RobotCommands {
+        now_ns,
+        commands: vec![RobotCommand {
+            robot_id: 1,
+            forward_mm_per_s: -500.0,
+            left_mm_per_s: 0.0,
+            omega_rad_per_s: 0.0,
+            kick_mm_per_s: 0.0,
+            dribble: false,
+            path: vec![],
+        }],
+    };
+    // Frames go on without either robot; every tick the world is predicted, remembered and our
+    // robot told to back away (towards -x) at 0.5 m/s.
+    let mut now = at(29);
+    let mut k = 30u32;
+    let mut states = Vec::new();
+    while now < at(29) + TimeNs::from_millis(3000) {
+        while at(k) <= now {
+            w.on_detections(&frame(0, k, vec![], vec![ball(2100.0, 0.0)]));
+            k += 1;
+        }
+        let s = w.predict(now);
+        w.remember(&s);
+        w.on_commands(&back(now));
+        states.push(s);
+        now = now + TimeNs(tick_ns);
+    }
+    let last = states.last().expect("ticks");
+    assert_eq!(last.robots.len(), 1, "{:?}", last.robots);
+    let me = &last.robots[0];
+    assert!(me.unseen && me.seen_by_cameras.is_empty() && me.age_ns > TimeNs::from_millis(2900), "{me:?}");
+    // About 2.9 s at 0.5 m/s (less the ramp up), from x = 2000.
+    assert!((me.x_mm - (2000.0 - 1450.0)).abs() < 60.0 && me.y_mm.abs() < 1.0, "{me:?}");
+    assert!((me.vx_mm_per_s + 500.0).abs() < 1.0, "{me:?}");
+    assert!(me.position_sigma_mm > 400.0, "{me:?}");
+    // Tracked robots are never marked, and the unseen one holds nothing.
+    assert!(states.iter().flat_map(|s| &s.robots).filter(|r| !r.unseen).all(|r| r.age_ns <= TimeNs::from_millis(1000)));
+    assert!(states.iter().all(|s| s.possession == Possession::Free || s.robots.iter().all(|r| !r.unseen)));
+    // The unseen marking stays out of the message for every tracked robot.
+    let first = serde_json::to_string(&states[0].robots[0]).expect("encodes");
+    assert!(!first.contains("unseen"), "{first}");
+    assert!(serde_json::to_string(me).expect("encodes").contains("\"unseen\":true"));
+
+    // Seen again, it is tracked (once born again).
+    let seen_at = k;
+    for j in 0..5 {
+        w.on_detections(&frame(0, seen_at + j, vec![robot(Team::Blue, 1, 560.0, 0.0, 0.0)], vec![]));
+    }
+    let s = w.predict(at(seen_at + 4));
+    w.remember(&s);
+    let me = s.robots.iter().find(|r| r.robot_id == 1).expect("robot 1");
+    assert!(!me.unseen && (me.x_mm - 560.0).abs() < 20.0, "{me:?}");
+
+    // Out of view for longer than the memory: gone.
+    let mut now = at(seen_at + 4);
+    let gone_from = now;
+    while now < gone_from + TimeNs::from_millis(10_500) {
+        let s = w.predict(now);
+        w.remember(&s);
+        now = now + TimeNs(tick_ns);
+    }
+    assert!(w.predict(now).robots.is_empty());
+}
