@@ -586,6 +586,18 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// `wingers check` speed: each log re-run several times in turn, match seconds per wall second.
+    Check {
+        /// Logs of our pipeline (detection-level or with frames).
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// Runs of each log (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        runs: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Throughput of the log writer against the bare mcap writer and a plain file.
     Recorder {
         /// Seconds of match per run.
@@ -1809,6 +1821,53 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{report}");
+            }
+        }
+        Command::Bench(BenchCommand::Check { logs, runs, json }) => {
+            if runs == 0 {
+                bail!("--runs 0: give at least one run");
+            }
+            let mut results = Vec::new();
+            for log in &logs {
+                let mut speeds = Vec::new();
+                let mut last = None;
+                for _ in 0..runs {
+                    let report = analyzer::check_log(log, &analyzer::CheckOptions::default(), &|_| {})
+                        .with_context(|| format!("cannot check {}", log.display()))?;
+                    if let Some(reason) = &report.skipped {
+                        bail!("{}: skipped by check, {reason}; bench a log that check re-runs", log.display());
+                    }
+                    speeds.push(report.speed());
+                    last = Some(report);
+                }
+                let report = last.expect("at least one run");
+                speeds.sort_by(f64::total_cmp);
+                let mid = speeds.len() / 2;
+                let median = if speeds.len() % 2 == 0 { (speeds[mid - 1] + speeds[mid]) / 2.0 } else { speeds[mid] };
+                results.push(serde_json::json!({
+                    "log": log.display().to_string(),
+                    "match_s": report.match_s,
+                    "identical": report.identical(),
+                    "runs": runs,
+                    "speed_median": median,
+                    "speed_min": speeds[0],
+                    "speed_max": speeds[speeds.len() - 1],
+                }));
+                if !json {
+                    println!(
+                        "{}: {:.1} s of match, {}; {} runs: median {:.0}, min {:.0}, max {:.0} match s per wall s",
+                        log.display(),
+                        report.match_s,
+                        if report.identical() { "identical" } else { "DIFFERS" },
+                        runs,
+                        median,
+                        speeds[0],
+                        speeds[speeds.len() - 1]
+                    );
+                }
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&results)?);
             }
         }
         Command::Bench(BenchCommand::Sim { preset, physics_seconds, json }) => {
