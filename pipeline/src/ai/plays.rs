@@ -720,13 +720,18 @@ fn handler_cost(ctx: &Ctx, mem: &Memory, id: u8) -> f64 {
         return -10.0;
     }
     let g = &ctx.cfg.robot;
-    // Against a ball on an opponent's dribbler the race is to the goal side of it.
-    let meet = match (skills::opponent_on_ball(ctx), ctx.ball) {
-        (Some(_), Some(ball)) => ball + (ctx.own_goal - ball).unit() * 300.0,
-        _ => skills::intercept(ctx, b.pos),
+    let holder = skills::opponent_holding(ctx);
+    let contested = holder.is_some();
+    // Against a ball on an opponent's dribbler the race is to the goal side of it, where the
+    // dribbler will be: it comes on towards a robot in front of it and gets away from one beside
+    // or behind it, so a robot waiting in its way meets it first.
+    let mut t = match (holder, ctx.ball) {
+        (Some(h), Some(ball)) => {
+            let meet = ball + (ctx.own_goal - ball).unit() * 300.0;
+            meet_moving_s(b.pos, meet, h.vel, g.max_speed_mm_per_s, g.max_accel_mm_per_s2)
+        }
+        _ => travel_time_s(b.pos, skills::intercept(ctx, b.pos), g.max_speed_mm_per_s, g.max_accel_mm_per_s2),
     };
-    let mut t = travel_time_s(b.pos, meet, g.max_speed_mm_per_s, g.max_accel_mm_per_s2);
-    let contested = skills::opponent_on_ball(ctx).is_some();
     if let Some(ball) = ctx.ball {
         let dir = (ctx.their_goal - ball).unit();
         // Coming from the goal side of a loose ball costs a detour round it.
@@ -736,9 +741,11 @@ fn handler_cost(ctx: &Ctx, mem: &Memory, id: u8) -> f64 {
         if ctx.cfg.field.in_defence_area(ctx.own_side, ball.point()) {
             t += 5.0;
         }
-        // A blocker leaves the shot line only for a ball close to it: the wall in front of
-        // the defence area is what stops shots, and a dribbler runs into it.
-        if mem.roles.get(&id).is_some_and(|r| *r == "block") && b.pos.dist(ball) > 600.0 {
+        // A blocker leaves the shot line only for a ball close to it: the wall in front of the
+        // defence area is what stops shots. A dribbler coming at it is met further out: a wall
+        // that only gives way before it lets it walk up to the area and shoot.
+        let reach_mm = if contested && (b.pos - ball).dot(-dir) > 0.0 { BLOCKER_MEETS_DRIBBLER_MM } else { 600.0 };
+        if mem.roles.get(&id).is_some_and(|r| *r == "block") && b.pos.dist(ball) > reach_mm {
             t += 2.0;
         }
     }
@@ -746,6 +753,23 @@ fn handler_cost(ctx: &Ctx, mem: &Memory, id: u8) -> f64 {
         t -= HANDLER_STICKINESS_S;
     }
     t
+}
+
+/// How close a dribbler coming at a blocker gets before the blocker goes out to it, millimetres.
+const BLOCKER_MEETS_DRIBBLER_MM: f64 = 1500.0;
+
+/// When a robot at `from` can be at a point that starts at `start` and moves at `vel`: the
+/// first of 50 ms steps up to 3 s at which the way there takes no longer (3 s and beyond: the
+/// travel time to where the point is then).
+fn meet_moving_s(from: Vec2, start: Vec2, vel: Vec2, speed_mm_per_s: f64, accel_mm_per_s2: f64) -> f64 {
+    const STEP_S: f64 = 0.05;
+    for k in 0..=60 {
+        let t = f64::from(k) * STEP_S;
+        if travel_time_s(from, start + vel * t, speed_mm_per_s, accel_mm_per_s2) <= t {
+            return t;
+        }
+    }
+    3.0 + travel_time_s(from, start + vel * 3.0, speed_mm_per_s, accel_mm_per_s2)
 }
 
 /// Robots to roles at the least total travel, a role change costing extra;
@@ -949,6 +973,73 @@ mod tests {
     fn body(robot_id: u8, rng: &mut SeededRng, half: (f64, f64)) -> Body {
         let pos = Vec2::new(rng.uniform(-half.0, half.0), rng.uniform(-half.1, half.1));
         Body { robot_id, pos, vel: Vec2::ZERO, heading_rad: 0.0 }
+    }
+
+    /// A point moving away is met later than one standing, one coming closer sooner, and the
+    /// meeting time is when the travel there takes no longer.
+    #[test]
+    fn a_moving_point_is_met_where_it_will_be() {
+        let (v, a) = (3000.0, 3000.0);
+        let start = Vec2::new(1000.0, 0.0);
+        let standing = meet_moving_s(Vec2::ZERO, start, Vec2::ZERO, v, a);
+        let coming = meet_moving_s(Vec2::ZERO, start, Vec2::new(-1500.0, 0.0), v, a);
+        let going = meet_moving_s(Vec2::ZERO, start, Vec2::new(1500.0, 0.0), v, a);
+        assert!(coming < standing && standing < going, "{coming} {standing} {going}");
+        assert!((standing - travel_time_s(Vec2::ZERO, start, v, a)).abs() <= 0.05);
+        for (t, vel) in [(coming, -1500.0), (going, 1500.0)] {
+            let there = start + Vec2::new(vel, 0.0) * t;
+            assert!(travel_time_s(Vec2::ZERO, there, v, a) <= t, "{t}");
+            let earlier = start + Vec2::new(vel, 0.0) * (t - 0.05);
+            assert!(travel_time_s(Vec2::ZERO, earlier, v, a) > t - 0.05, "{t}");
+        }
+        // Out of reach in 3 s: 3 s and the way to where it is then.
+        assert!(meet_moving_s(Vec2::ZERO, start, Vec2::new(5000.0, 0.0), v, a) > 3.0);
+    }
+
+    /// A dribbler coming up the field at a blocker in front of it is met by that blocker, not
+    /// chased by the robot level with it, which it would get away from.
+    #[test]
+    fn a_blocker_in_its_way_meets_a_dribbler() {
+        let field = FieldGeometry::division_b();
+        let cfg = AiConfig::new(Team::Blue, Side::Negative, field.clone());
+        let own_goal = Vec2::from(field.goal_centre(Side::Negative));
+        // Their robot at x = -900 carrying the ball towards our goal (-x) at 1.5 m/s.
+        let carrier = Body {
+            robot_id: 5,
+            pos: Vec2::new(-900.0, 300.0),
+            vel: Vec2::new(-1500.0, 0.0),
+            heading_rad: std::f64::consts::PI,
+        };
+        let ball = carrier.pos + Vec2::new(-(cfg.robot.front_mm + cfg.robot.ball_radius_mm), 0.0);
+        let beside = Body {
+            robot_id: 1,
+            pos: ball + Vec2::new(0.0, 320.0),
+            vel: Vec2::new(-1500.0, 0.0),
+            heading_rad: std::f64::consts::PI,
+        };
+        let blocker = Body { robot_id: 2, pos: Vec2::new(-2000.0, 250.0), vel: Vec2::ZERO, heading_rad: 0.0 };
+        let ctx = Ctx {
+            cfg: &cfg,
+            now_ns: TimeNs::from_secs(1),
+            phase: Phase::Running,
+            kickoff_next: false,
+            own_side: Side::Negative,
+            own_goal,
+            their_goal: -own_goal,
+            ball: Some(ball),
+            ball_vel: carrier.vel,
+            ours: vec![beside, blocker],
+            theirs: vec![carrier],
+            draws: None,
+        };
+        let mut mem = Memory::default();
+        mem.roles.insert(2, "block");
+        mem.handler = Some(1);
+        assert_eq!(best_handler(&ctx, &mem, &[1, 2]), Some(2));
+        // Far off, the blocker keeps the line.
+        let far = Body { pos: Vec2::new(-3300.0, 250.0), ..blocker };
+        let ctx = Ctx { ours: vec![beside, far], ..ctx };
+        assert_eq!(best_handler(&ctx, &mem, &[1, 2]), Some(1));
     }
 
     /// Taking the spots best first, scoring each only when it could be next, gives exactly the

@@ -232,7 +232,7 @@ pub fn opponent_on_ball(ctx: &Ctx) -> Option<Vec2> {
 }
 
 /// The opponent holding the ball on its dribbler, with its heading, if one is.
-fn opponent_holding<'a>(ctx: &'a Ctx) -> Option<&'a super::Body> {
+pub(super) fn opponent_holding<'a>(ctx: &'a Ctx) -> Option<&'a super::Body> {
     let ball = ctx.ball?;
     let g = &ctx.cfg.robot;
     ctx.theirs.iter().find(|b| {
