@@ -503,20 +503,15 @@ mod tests {
         }
     }
 
-    /// A field robot racing at a defence area after a target inside it (a ball rolling in) is
-    /// told to brake so that it stops before touching the area; the goalie is not held back.
-    #[test]
-    fn a_field_robot_is_braked_short_of_a_defence_area() {
-        let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
-        let f = brain.config.ai.field.clone();
-        let front_x = f.half_length_mm() - f.defence_depth_mm;
-        let me = RobotState {
+    /// Our robot 1 on the x axis, facing +x, moving along it, tracked.
+    fn our_robot_1(x_mm: f64, vx_mm_per_s: f64) -> RobotState {
+        RobotState {
             team: Team::Blue,
             robot_id: 1,
-            x_mm: front_x - 500.0,
+            x_mm,
             y_mm: 0.0,
             heading_rad: 0.0,
-            vx_mm_per_s: 2000.0,
+            vx_mm_per_s,
             vy_mm_per_s: 0.0,
             omega_rad_per_s: 0.0,
             position_sigma_mm: 1.0,
@@ -524,7 +519,17 @@ mod tests {
             age_ns: TimeNs::ZERO,
             seen_by_cameras: vec![0],
             unseen: false,
-        };
+        }
+    }
+
+    /// A field robot racing at a defence area after a target inside it (a ball rolling in) is
+    /// told to brake so that it stops before touching the area; the goalie is not held back.
+    #[test]
+    fn a_field_robot_is_braked_short_of_a_defence_area() {
+        let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
+        let f = brain.config.ai.field.clone();
+        let front_x = f.half_length_mm() - f.defence_depth_mm;
+        let me = our_robot_1(front_x - 500.0, 2000.0);
         let world = WorldState {
             now_ns: TimeNs::ZERO,
             robots: vec![me.clone()],
@@ -553,21 +558,7 @@ mod tests {
     #[test]
     fn a_moving_target_s_velocity_is_added_once() {
         let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
-        let mut me = RobotState {
-            team: Team::Blue,
-            robot_id: 1,
-            x_mm: 0.0,
-            y_mm: 0.0,
-            heading_rad: 0.0,
-            vx_mm_per_s: 0.0,
-            vy_mm_per_s: 0.0,
-            omega_rad_per_s: 0.0,
-            position_sigma_mm: 1.0,
-            heading_sigma_rad: 0.01,
-            age_ns: TimeNs::ZERO,
-            seen_by_cameras: vec![0],
-            unseen: false,
-        };
+        let mut me = our_robot_1(0.0, 0.0);
         let target_vel = Vec2::new(500.0, 0.0);
         let dt_s = brain.config.command_interval_ns.as_secs_f64();
         for k in 0..30 {
