@@ -418,15 +418,11 @@ impl Ai {
             vel: Vec2::new(r.vx_mm_per_s, r.vy_mm_per_s),
             heading_rad: r.heading_rad,
         };
-        let mut ours: Vec<Body> =
-            world.robots.iter().filter(|r| r.team == self.config.our_team && !r.unseen).map(body).collect();
         // Out of every camera's view: only driven back into it, never given a part in the play.
-        let unseen: Vec<(Body, TimeNs)> = world
-            .robots
-            .iter()
-            .filter(|r| r.team == self.config.our_team && r.unseen)
-            .map(|r| (body(r), r.age_ns))
-            .collect();
+        let (unseen, seen): (Vec<&crate::RobotState>, Vec<&crate::RobotState>) =
+            world.robots.iter().filter(|r| r.team == self.config.our_team).partition(|r| r.unseen);
+        let mut ours: Vec<Body> = seen.into_iter().map(body).collect();
+        let unseen: Vec<(Body, TimeNs)> = unseen.into_iter().map(|r| (body(r), r.age_ns)).collect();
         let mut theirs: Vec<Body> = world.robots.iter().filter(|r| r.team != self.config.our_team).map(body).collect();
         ours.sort_by_key(|b| b.robot_id);
         theirs.sort_by_key(|b| b.robot_id);

@@ -302,10 +302,8 @@ impl WorldModel {
         let (pos, vel, heading_rad, omega_rad_per_s) = match self.commands.get(&robot_id) {
             Some(sent) if !sent.is_empty() && now_ns > m.at_ns => drive(&self.config, m, now_ns, sent),
             _ => {
-                let mut vel = m.vel;
-                let pos = [m.pos[0] + m.vel[0] * dt_s, m.pos[1] + m.vel[1] * dt_s];
-                let pos = inside_walls(&self.config, pos, &mut vel);
-                (pos, vel, m.heading_rad + m.omega_rad_per_s * dt_s, m.omega_rad_per_s)
+                let (pos, vel, heading_rad) = coast(&self.config, m, dt_s);
+                (pos, vel, heading_rad, m.omega_rad_per_s)
             }
         };
         RobotState {
@@ -397,10 +395,7 @@ impl WorldModel {
                 self.robot_state(t, now_ns, pos, Some((vel, omega)), heading)
             }
             _ => {
-                let pos = [t.x.position() + t.x.velocity() * dt, t.y.position() + t.y.velocity() * dt];
-                let heading = t.heading.position() + t.heading.velocity() * dt;
-                let mut vel = [t.x.velocity(), t.y.velocity()];
-                let pos = inside_walls(&self.config, pos, &mut vel);
+                let (pos, vel, heading) = coast(&self.config, Motion::of_track(t), dt);
                 let motion = (vel != [t.x.velocity(), t.y.velocity()]).then_some((vel, t.heading.velocity()));
                 self.robot_state(t, now_ns, pos, motion, heading)
             }
@@ -474,6 +469,16 @@ impl Motion {
             omega_rad_per_s: t.heading.velocity(),
         }
     }
+}
+
+/// A robot carried `dt_s` on from `start` at its velocity and turn rate, stopped at the walls:
+/// (position, velocity, heading).
+fn coast(config: &WorldConfig, start: Motion, dt_s: f64) -> ([f64; 2], [f64; 2], f64) {
+    let pos = [start.pos[0] + start.vel[0] * dt_s, start.pos[1] + start.vel[1] * dt_s];
+    let heading_rad = start.heading_rad + start.omega_rad_per_s * dt_s;
+    let mut vel = start.vel;
+    let pos = inside_walls(config, pos, &mut vel);
+    (pos, vel, heading_rad)
 }
 
 /// Our robot from `start` to `now_ns`: each command in force, reached under the limits.
