@@ -571,6 +571,20 @@ mod tests {
         assert!(in_play.iter().all(|n| !n.robot_ids.contains(&4)));
         assert!(!out.decision.root.robot_ids.contains(&4));
 
+        // Reckoned back inside the field lines yet still not seen, it searches: towards the centre
+        // first, a quarter turn further each leg.
+        let from = Vec2::new(1500.0, 1300.0);
+        let to_centre = (Vec2::ZERO - from).unit();
+        for (age_ms, way) in [(1000, to_centre), (2000, to_centre.rotate(std::f64::consts::FRAC_PI_2))] {
+            let lost = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 4).expect("robot 4");
+            (lost.x_mm, lost.y_mm, lost.age_ns) = (from.x, from.y, TimeNs::from_millis(age_ms));
+            let out = ai.tick(&w);
+            let on = out.intents.iter().find(|i| i.robot_id == 4).expect("an intent for robot 4");
+            assert_eq!(on.action, "search for a way into view");
+            assert!(on.target.dist(from + way * 500.0) < 1e-6, "{on:?}");
+            assert!(on.max_speed_mm_per_s <= 1000.0 && (on.face_rad - 0.5).abs() < 1e-9);
+        }
+
         ai.on_referee(&RefereeUpdate { command_seq: 2, ..referee(RefereeCommand::Halt) });
         let out = ai.tick(&w);
         assert!(out.intents.iter().all(|i| i.halt));

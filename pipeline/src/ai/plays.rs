@@ -113,19 +113,37 @@ const BACK_IN_VIEW_INSET_MM: f64 = 300.0;
 /// The speed it goes there at, millimetres per second: slow enough that its wheels do as told.
 const BACK_IN_VIEW_MM_PER_S: f64 = 1000.0;
 
+/// How far ahead of a robot reckoned in view, yet unseen, its target is set, millimetres: a point
+/// it never reaches, so it keeps going until it is seen.
+const SEARCH_AHEAD_MM: f64 = 500.0;
+/// How long such a robot drives each leg of its search, seconds.
+const SEARCH_LEG_S: f64 = 1.5;
+
 /// Our robots out of every camera's view (each with the time since it was last seen): each drives
 /// by dead reckoning to the nearest legal spot a little inside the field lines, where the cameras
-/// see it again, facing as it is (a turn would add to the reckoning's error); still on a halt.
+/// see it again, facing as it is (a turn would add to the reckoning's error); still on a halt. A
+/// robot the reckoning already puts there is not where it is reckoned, or not facing as reckoned
+/// (a wall or a goal held it, or a collision turned it): pushed into the pocket between a goal
+/// and the wall behind it, its commands taken the wrong way round held it there for good. It
+/// searches instead: legs a quarter turn apart, the first towards the centre spot, so whatever its
+/// heading is off by, one leg leads within 45 degrees of the way into the field.
 pub(super) fn back_into_view(ctx: &Ctx, unseen: &[(Body, TimeNs)]) -> (DecisionNode, Vec<Intent>) {
     let ids: Vec<u8> = unseen.iter().map(|(b, _)| b.robot_id).collect();
     let intents = unseen
         .iter()
-        .map(|(b, _)| {
+        .map(|(b, age)| {
             if ctx.phase == Phase::Halt {
                 return Intent::halt(b.robot_id, b.pos, b.heading_rad);
             }
-            let spot = ctx.cfg.field_clamp(b.pos, ctx.cfg.field.boundary_mm + BACK_IN_VIEW_INSET_MM);
-            let go = Intent::go_to(ctx, b.robot_id, spot, b.heading_rad, "back into view");
+            let mut spot = ctx.cfg.field_clamp(b.pos, ctx.cfg.field.boundary_mm + BACK_IN_VIEW_INSET_MM);
+            let mut action = "back into view";
+            if spot.dist(b.pos) < ctx.cfg.robot.radius_mm {
+                let leg = (age.as_secs_f64() / SEARCH_LEG_S) as u32 % 4;
+                let way = (Vec2::ZERO - b.pos).unit().rotate(f64::from(leg) * std::f64::consts::FRAC_PI_2);
+                spot = b.pos + way * SEARCH_AHEAD_MM;
+                action = "search for a way into view";
+            }
+            let go = Intent::go_to(ctx, b.robot_id, spot, b.heading_rad, action);
             Intent { max_speed_mm_per_s: go.max_speed_mm_per_s.min(BACK_IN_VIEW_MM_PER_S), ..go }
         })
         .collect();

@@ -153,10 +153,11 @@ const BALL_PREDICT_STEP_S: f64 = 0.001;
 const ROBOT_PREDICT_STEP_S: f64 = 0.002;
 
 /// How long one of our robots out of every camera's view is kept by dead reckoning from its
-/// commands, from its last detection: long enough to be driven back into view (a robot pushed
-/// against a wall the cameras do not see stays there for good once it is dropped), short enough
-/// that a robot taken off the field does not linger.
-const UNSEEN_MEMORY_NS: i64 = 10_000_000_000;
+/// commands, from its last detection: long enough to be driven back into view when the reckoning
+/// has gone wrong and the way back takes searching (a robot pushed against a wall the cameras do
+/// not see stays there for good once it is dropped), short enough that a robot taken off the
+/// field does not linger.
+const UNSEEN_MEMORY_NS: i64 = 30_000_000_000;
 /// How fast the position uncertainty of a robot out of view grows, millimetres per second of dead
 /// reckoning: wheel slip and pushes are not in its commands.
 const UNSEEN_SIGMA_GROWTH_MM_PER_S: f64 = 200.0;
