@@ -139,7 +139,7 @@ pub(super) fn back_into_view(ctx: &Ctx, unseen: &[(Body, TimeNs)]) -> (DecisionN
             let mut action = "back into view";
             if spot.dist(b.pos) < ctx.cfg.robot.radius_mm {
                 let leg = (age.as_secs_f64() / SEARCH_LEG_S) as u32 % 4;
-                let way = (Vec2::ZERO - b.pos).unit().rotate(f64::from(leg) * std::f64::consts::FRAC_PI_2);
+                let way = (-b.pos).unit().rotate(f64::from(leg) * std::f64::consts::FRAC_PI_2);
                 spot = b.pos + way * SEARCH_AHEAD_MM;
                 action = "search for a way into view";
             }

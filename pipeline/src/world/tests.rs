@@ -583,7 +583,7 @@ fn our_robot_out_of_view_is_carried_on_by_its_commands() {
     // Out of view for longer than the memory: gone.
     let mut now = at(seen_at + 4);
     let gone_from = now;
-    while now < gone_from + TimeNs::from_millis(30_500) {
+    while now < gone_from + TimeNs(UNSEEN_MEMORY_NS) + TimeNs::from_millis(500) {
         let s = w.predict(now);
         w.remember(&s);
         now = now + TimeNs(tick_ns);
