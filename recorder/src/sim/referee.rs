@@ -5,7 +5,7 @@
 
 use super::geom::V2;
 use super::physics::{Physics, PhysicsEvent};
-use pipeline::{GameState, Point2Mm, RefereeCommand, RefereeUpdate, Side, Team, TimeNs};
+use pipeline::{GameState, RefereeCommand, RefereeUpdate, Side, Team, TimeNs};
 
 /// Seconds between a stop and the restart that follows it.
 const STOP_S: f64 = 2.0;
@@ -307,16 +307,104 @@ impl AutoReferee {
     }
 }
 
-/// Where play restarts after the ball left the field at `exit`: 200 mm inside
-/// the lines, out of the defence areas.
+/// How far inside the lines a restart is placed, millimetres.
+const RESTART_INSIDE_MM: f64 = 200.0;
+/// How far a restart is kept from either defence area, millimetres: a goalie anywhere in its
+/// area keeps the 500 mm stop distance, and a defender has room to stand between the ball and
+/// the area without touching it.
+const RESTART_CLEAR_OF_DEFENCE_MM: f64 = 1000.0;
+
+/// Where play restarts after the ball left the field at `exit`: the nearest spot
+/// 200 mm inside the lines and 1 m clear of both defence areas.
 fn restart_spot(physics: &Physics, exit: V2) -> V2 {
     let f = &physics.field;
-    let mut x = exit.x.clamp(-f.half_length_mm() + 200.0, f.half_length_mm() - 200.0);
-    let y = exit.y.clamp(-f.half_width_mm() + 200.0, f.half_width_mm() - 200.0);
-    for side in [Side::Negative, Side::Positive] {
-        if f.in_defence_area(side, Point2Mm { x_mm: x, y_mm: y }) {
-            x = side.sign() * (f.half_length_mm() - f.defence_depth_mm - 200.0);
-        }
+    let (x_max, y_max) = (f.half_length_mm() - RESTART_INSIDE_MM, f.half_width_mm() - RESTART_INSIDE_MM);
+    let inside = |p: V2| V2::new(p.x.clamp(-x_max, x_max), p.y.clamp(-y_max, y_max));
+    let spot = inside(exit);
+    let clear = |p: V2| {
+        [Side::Negative, Side::Positive].iter().all(|&s| defence_gap_mm(f, s, p) >= RESTART_CLEAR_OF_DEFENCE_MM - 1e-6)
+    };
+    if clear(spot) {
+        return spot;
     }
-    V2::new(x, y)
+    let mut candidates = Vec::new();
+    for side in [Side::Negative, Side::Positive] {
+        let near = nearest_in_defence_area(f, side, spot);
+        let away = spot - near;
+        if away.norm() > 0.0 {
+            candidates.push(near + away.unit() * RESTART_CLEAR_OF_DEFENCE_MM);
+        }
+        // Straight out of the area's front, or out past its side on the side the ball is.
+        let front_x = side.sign() * (f.half_length_mm() - f.defence_depth_mm - RESTART_CLEAR_OF_DEFENCE_MM);
+        candidates.push(V2::new(front_x, spot.y));
+        let side_y = spot.y.signum() * (f.defence_width_mm / 2.0 + RESTART_CLEAR_OF_DEFENCE_MM);
+        candidates.push(V2::new(spot.x, side_y));
+    }
+    candidates
+        .into_iter()
+        .map(inside)
+        .filter(|&c| clear(c))
+        .min_by(|a, b| a.dist(spot).total_cmp(&b.dist(spot)))
+        // A field too small for any such spot restarts from the centre.
+        .unwrap_or(V2::ZERO)
+}
+
+/// The point of the defence area on `side` nearest to `p`.
+fn nearest_in_defence_area(f: &pipeline::FieldGeometry, side: Side, p: V2) -> V2 {
+    let (goal_x, front_x) = (side.sign() * f.half_length_mm(), side.sign() * (f.half_length_mm() - f.defence_depth_mm));
+    let half_w = f.defence_width_mm / 2.0;
+    V2::new(p.x.clamp(goal_x.min(front_x), goal_x.max(front_x)), p.y.clamp(-half_w, half_w))
+}
+
+/// How far `p` is from the defence area on `side`, millimetres (0 inside it).
+fn defence_gap_mm(f: &pipeline::FieldGeometry, side: Side, p: V2) -> f64 {
+    p.dist(nearest_in_defence_area(f, side, p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::Preset;
+
+    fn physics(preset: &str) -> Physics {
+        let p = Preset::load(preset).unwrap();
+        Physics::new(p.field, p.robot, p.ball, 1, 1)
+    }
+
+    /// A restart is 200 mm inside the lines and 1 m clear of both defence areas, at the nearest
+    /// such spot; one far from the areas stays where the ball went out.
+    #[test]
+    fn restarts_are_placed_clear_of_the_defence_areas() {
+        for preset in ["small-2005", "div-b"] {
+            let p = physics(preset);
+            let f = &p.field;
+            let (hl, hw) = (f.half_length_mm(), f.half_width_mm());
+            let exits = [
+                V2::new(hl + 50.0, 516.0),
+                V2::new(hl + 50.0, -10.0),
+                V2::new(-hl - 20.0, 0.0),
+                V2::new(hl - 100.0, hw + 80.0),
+                V2::new(-hl + 300.0, -hw - 80.0),
+                V2::new(0.0, hw + 100.0),
+            ];
+            for exit in exits {
+                let spot = restart_spot(&p, exit);
+                assert!(
+                    spot.x.abs() <= hl - 200.0 + 1e-9 && spot.y.abs() <= hw - 200.0 + 1e-9,
+                    "{preset} {exit:?} -> {spot:?}"
+                );
+                for side in [Side::Negative, Side::Positive] {
+                    let gap = defence_gap_mm(f, side, spot);
+                    assert!(gap >= 999.9, "{preset} {exit:?} -> {spot:?}: {gap:.0} mm from the {side:?} area");
+                }
+            }
+            // Along a touch line at the centre the ball is simply brought 200 mm in.
+            assert_eq!(restart_spot(&p, V2::new(0.0, hw + 100.0)), V2::new(0.0, hw - 200.0));
+        }
+        // Beside the goal on the small field, the nearest clear spot is along the touch line's strip,
+        // 1 m out from the area's side, not 1 m in front of it.
+        let p = physics("small-2005");
+        let spot = restart_spot(&p, V2::new(2500.0, 516.0));
+        assert_eq!(spot, V2::new(2250.0, 1500.0));
+    }
 }
