@@ -389,17 +389,18 @@ mod tests {
             ];
             for exit in exits {
                 let spot = restart_spot(&p, exit);
-                assert!(
-                    spot.x.abs() <= hl - 200.0 + 1e-9 && spot.y.abs() <= hw - 200.0 + 1e-9,
-                    "{preset} {exit:?} -> {spot:?}"
-                );
+                let (x_max, y_max) = (hl - RESTART_INSIDE_MM, hw - RESTART_INSIDE_MM);
+                assert!(spot.x.abs() <= x_max + 1e-9 && spot.y.abs() <= y_max + 1e-9, "{preset} {exit:?} -> {spot:?}");
                 for side in [Side::Negative, Side::Positive] {
                     let gap = defence_gap_mm(f, side, spot);
-                    assert!(gap >= 999.9, "{preset} {exit:?} -> {spot:?}: {gap:.0} mm from the {side:?} area");
+                    assert!(
+                        gap >= RESTART_CLEAR_OF_DEFENCE_MM - 0.1,
+                        "{preset} {exit:?} -> {spot:?}: {gap:.0} mm from the {side:?} area"
+                    );
                 }
             }
             // Along a touch line at the centre the ball is simply brought 200 mm in.
-            assert_eq!(restart_spot(&p, V2::new(0.0, hw + 100.0)), V2::new(0.0, hw - 200.0));
+            assert_eq!(restart_spot(&p, V2::new(0.0, hw + 100.0)), V2::new(0.0, hw - RESTART_INSIDE_MM));
         }
         // Beside the goal on the small field, the nearest clear spot is along the touch line's strip,
         // 1 m out from the area's side, not 1 m in front of it.
