@@ -321,8 +321,13 @@ impl Pipeline {
             } else {
                 DefenceAreas::AvoidOnly(self.ai.game().our_side().opposite())
             };
-            let req =
-                PlanRequest { start: here.point(), goal: intent.target.point(), obstacles: &obstacles, defence_areas };
+            let req = PlanRequest {
+                start: here.point(),
+                goal: intent.target.point(),
+                obstacles: &obstacles,
+                defence_areas,
+                keep_to_half: intent.keep_to_half,
+            };
             let (field, planner_config, seed) = (&self.config.ai.field, &self.config.planner, self.config.seed);
             let planner = self.planners.entry(intent.robot_id).or_insert_with(|| {
                 ErrtPlanner::new(field.clone(), planner_config.clone(), seed, u64::from(intent.robot_id))

@@ -234,7 +234,13 @@ fn tick_before(s: &Scenario, rng: &mut SeededRng) -> Scenario {
 }
 
 fn request(s: &Scenario) -> PlanRequest<'_> {
-    PlanRequest { start: s.start, goal: s.goal, obstacles: &s.obstacles, defence_areas: DefenceAreas::AvoidBoth }
+    PlanRequest {
+        start: s.start,
+        goal: s.goal,
+        obstacles: &s.obstacles,
+        defence_areas: DefenceAreas::AvoidBoth,
+        keep_to_half: None,
+    }
 }
 
 fn timed<T>(f: impl FnOnce() -> T) -> (T, f64) {

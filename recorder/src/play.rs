@@ -194,8 +194,8 @@ pub struct Match {
     tick_seq: u64,
     batch: Vec<LogEntry>,
     result: MatchResult,
-    /// The play state and since when it holds, for the rule checks.
-    play_since: (crate::sim::PlayState, TimeNs),
+    /// The play state, the referee command that brought it and since when, for the rule checks.
+    play_since: (crate::sim::PlayState, u32, TimeNs),
     /// Our goalie, the one robot the defence-area rule allows on the ball there.
     goalie_id: u8,
     /// Violations in progress, so one lasting many ticks counts once.
@@ -226,7 +226,7 @@ impl Match {
             tick_seq: 0,
             batch: Vec::new(),
             result: MatchResult::default(),
-            play_since: (crate::sim::PlayState::Halt, TimeNs::ZERO),
+            play_since: (crate::sim::PlayState::Halt, 0, TimeNs::ZERO),
             goalie_id: setup.pipeline.ai.goalie_id,
             violating: std::collections::BTreeSet::new(),
         })
@@ -314,12 +314,15 @@ impl Match {
         let now = self.sim.now();
         let play = self.sim.referee.play();
         let previous = self.play_since.0;
-        if play != previous {
-            self.play_since = (play, now);
+        // Every command brings its own grace: the stop at half time after a stop moves the ball
+        // to the centre spot, and robots need the time to clear it as after any other stop.
+        let command_seq = self.sim.referee.command_seq();
+        if play != previous || command_seq != self.play_since.1 {
+            self.play_since = (play, command_seq, now);
         }
         // The kick-off may be taken: from now the ball is the kicker's, and everyone must be home.
         let kickoff_starts = matches!(play, PlayState::Kickoff(_)) && matches!(previous, PlayState::PrepareKickoff(_));
-        let settled = (now - self.play_since.1).as_secs_f64() > COMPLY_S;
+        let settled = (now - self.play_since.2).as_secs_f64() > COMPLY_S;
         let physics = &self.sim.physics;
         let f = &physics.field;
         let own = crate::sim::defended_side(team, self.sim.referee.stage());

@@ -26,6 +26,8 @@ pub struct Intent {
     pub avoid_ball_mm: f64,
     /// Keep out of both defence areas (everyone but the goalie).
     pub avoid_defence_areas: bool,
+    /// The half to stay in on the way (our own, before a kick-off), or `None` for the whole field.
+    pub keep_to_half: Option<Side>,
     /// Drive straight at the target without planning (the last push onto the ball).
     pub direct: bool,
     /// Stop now (halt).
@@ -49,6 +51,7 @@ impl Intent {
             dribble: false,
             avoid_ball_mm: ctx.ball_clearance(),
             avoid_defence_areas: true,
+            keep_to_half: ctx.kickoff_positions().then_some(ctx.own_side),
             direct: false,
             halt: false,
             target_vel: Vec2::ZERO,
@@ -67,6 +70,7 @@ impl Intent {
             dribble: false,
             avoid_ball_mm: 0.0,
             avoid_defence_areas: true,
+            keep_to_half: None,
             direct: true,
             halt: true,
             target_vel: Vec2::ZERO,

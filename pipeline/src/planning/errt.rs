@@ -329,6 +329,7 @@ fn smooth_into(scene: &Scene, path: &[Point2Mm], out: &mut Vec<Point2Mm>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Side;
     use crate::planning::{DefenceAreas, Obstacle, distance_mm, optimal_path, path_length_mm};
     use proptest::prelude::*;
 
@@ -526,6 +527,38 @@ mod tests {
         let same = planner.plan(&PlanRequest::new(point(-900.0, 0.0), point(-900.0, 0.0), &obstacles));
         assert_eq!(same.path, vec![point(-900.0, 0.0); 2]);
         assert!(same.reached_goal);
+    }
+
+    /// Kept to a half, the path goes the long way round a wall whose short way crosses the
+    /// halfway line; from a start in the other half it is planned as without the half.
+    #[test]
+    fn a_path_kept_to_a_half_stays_in_it() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        // Robots along y = 0 from x = -1600 to x = -100: the short way round is past x = +100.
+        let wall: Vec<Obstacle> = (0..11)
+            .map(|i| Obstacle {
+                x_mm: -1600.0 + 150.0 * f64::from(i),
+                y_mm: 0.0,
+                vx_mm_per_s: 0.0,
+                vy_mm_per_s: 0.0,
+                radius_mm: 90.0,
+            })
+            .collect();
+        let (start, goal) = (point(-300.0, -500.0), point(-300.0, 500.0));
+        let shortest = optimal_path(&field, &config, &PlanRequest::new(start, goal, &wall)).unwrap();
+        assert!(shortest.iter().any(|p| p.x_mm > 0.0), "the whole field: the short way, {shortest:?}");
+        let req = PlanRequest { keep_to_half: Some(Side::Negative), ..PlanRequest::new(start, goal, &wall) };
+        let scene = Scene::new(&field, &config, &req);
+        for seed in 0..8 {
+            let kept = ErrtPlanner::new(field.clone(), config.clone(), seed, 0).plan(&req);
+            assert!(kept.reached_goal && kept.path.iter().all(|p| p.x_mm <= 0.0), "{:?}", kept.path);
+            assert!(scene.path_free(&kept.path));
+        }
+        let over = PlanRequest::new(point(400.0, -500.0), goal, &wall);
+        let back = ErrtPlanner::new(field.clone(), config.clone(), 1, 0)
+            .plan(&PlanRequest { keep_to_half: Some(Side::Negative), ..over });
+        assert_eq!(back, ErrtPlanner::new(field.clone(), config.clone(), 1, 0).plan(&over));
     }
 
     /// Around a wall of robots, ERRT's smoothed path is near the visibility-graph optimum and not

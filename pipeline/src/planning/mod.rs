@@ -80,12 +80,15 @@ pub struct PlanRequest<'a> {
     pub obstacles: &'a [Obstacle],
     /// Defence areas to avoid.
     pub defence_areas: DefenceAreas,
+    /// The half the robot's centre must stay in (before a kick-off), or `None` for the whole field.
+    /// Kept only from a start inside that half.
+    pub keep_to_half: Option<Side>,
 }
 
 impl<'a> PlanRequest<'a> {
-    /// A request that avoids both defence areas.
+    /// A request that avoids both defence areas and may use the whole field.
     pub fn new(start: Point2Mm, goal: Point2Mm, obstacles: &'a [Obstacle]) -> PlanRequest<'a> {
-        PlanRequest { start, goal, obstacles, defence_areas: DefenceAreas::AvoidBoth }
+        PlanRequest { start, goal, obstacles, defence_areas: DefenceAreas::AvoidBoth, keep_to_half: None }
     }
 }
 

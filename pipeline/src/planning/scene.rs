@@ -150,6 +150,16 @@ impl Scene {
                 self.rects.push(area.grown(robot + config.margin_mm));
             }
         }
+        // A start over the line already plans as if free to: the nearest way back could cross
+        // what else there is to avoid (the ball in a stop), and the goal is in the half anyway.
+        if let Some(own) = req.keep_to_half
+            && req.start.x_mm * own.sign() >= 0.0
+        {
+            // The other half, out to the walls: the centre may reach the halfway line, no further.
+            let far_mm = self.bounds.max_x_mm + 1.0;
+            let half_w = self.bounds.max_y_mm + 1.0;
+            self.rects.push(side_rect(own.opposite(), 0.0, far_mm, half_w));
+        }
     }
 
     /// Whether the robot's centre may be at `p`.
@@ -212,6 +222,11 @@ impl Scene {
         };
         consider(clamped);
         for c in &self.capsules {
+            // Only the obstacles holding the point: the way out of one further off leads towards it,
+            // and taken as nearest it would send a robot wedged between two others across the field.
+            if point_segment_distance_sq(clamped, c.a, c.b) >= c.radius_sq {
+                continue;
+            }
             let (cx, cy) = closest_on_segment(clamped, c.a, c.b);
             let (mut dx, mut dy) = (clamped.x_mm - cx, clamped.y_mm - cy);
             let len = libm::sqrt(dx * dx + dy * dy);
@@ -390,5 +405,12 @@ mod tests {
         assert!(scene.point_free(q) && q.x_mm.is_finite());
         let q = scene.nearest_free_point(point(f64::NAN, 9e9));
         assert!(scene.point_free(q));
+        // Wedged between two robots, with a third standing off: out of the gap between the two,
+        // not to the third's edge a metre and more away.
+        let wedged = [still(160.0, -80.0), still(-70.0, -165.0), still(100.0, -1300.0)];
+        let req = PlanRequest::new(point(0.0, 0.0), point(1.0, 1.0), &wedged);
+        let scene = Scene::new(&field, &config, &req);
+        let q = scene.nearest_free_point(point(0.0, 0.0));
+        assert!(scene.point_free(q) && libm::hypot(q.x_mm, q.y_mm) < 250.0, "{q:?}");
     }
 }

@@ -118,6 +118,12 @@ impl AutoReferee {
         self.command
     }
 
+    /// How many commands have been given (a command that leaves the play state as it was, such
+    /// as the stop at half time after a stop, still counts).
+    pub fn command_seq(&self) -> u32 {
+        self.command_seq
+    }
+
     fn issue(&mut self, now: TimeNs, command: RefereeCommand, placed: Option<V2>, out: &mut Vec<RefereeUpdate>) {
         self.command = command;
         self.command_seq += 1;
