@@ -184,6 +184,32 @@ impl MatchResult {
 /// Grace after a referee command before the rules it brings are checked (robots need time to comply).
 const COMPLY_S: f64 = 2.0;
 
+/// The play state, the referee command that brought it, and since when: the grace for the rule checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Grace {
+    play: crate::sim::PlayState,
+    command_seq: u32,
+    since: TimeNs,
+}
+
+impl Grace {
+    /// Takes the state at `now`; returns the play state before it. Every command brings its own
+    /// grace, not only a change of play: the stop at half time after a stop moves the ball to the
+    /// centre spot, and robots need the time to clear it as after any other stop.
+    fn note(&mut self, play: crate::sim::PlayState, command_seq: u32, now: TimeNs) -> crate::sim::PlayState {
+        let previous = self.play;
+        if play != previous || command_seq != self.command_seq {
+            *self = Grace { play, command_seq, since: now };
+        }
+        previous
+    }
+
+    /// Whether the grace is over at `now`.
+    fn settled(&self, now: TimeNs) -> bool {
+        (now - self.since).as_secs_f64() > COMPLY_S
+    }
+}
+
 /// A match being played step by step.
 pub struct Match {
     sim: Simulation,
@@ -194,8 +220,8 @@ pub struct Match {
     tick_seq: u64,
     batch: Vec<LogEntry>,
     result: MatchResult,
-    /// The play state, the referee command that brought it and since when, for the rule checks.
-    play_since: (crate::sim::PlayState, u32, TimeNs),
+    /// The grace for the rule checks.
+    grace: Grace,
     /// Our goalie, the one robot the defence-area rule allows on the ball there.
     goalie_id: u8,
     /// Violations in progress, so one lasting many ticks counts once.
@@ -226,7 +252,7 @@ impl Match {
             tick_seq: 0,
             batch: Vec::new(),
             result: MatchResult::default(),
-            play_since: (crate::sim::PlayState::Halt, 0, TimeNs::ZERO),
+            grace: Grace { play: crate::sim::PlayState::Halt, command_seq: 0, since: TimeNs::ZERO },
             goalie_id: setup.pipeline.ai.goalie_id,
             violating: std::collections::BTreeSet::new(),
         })
@@ -313,16 +339,10 @@ impl Match {
         use crate::sim::PlayState;
         let now = self.sim.now();
         let play = self.sim.referee.play();
-        let previous = self.play_since.0;
-        // Every command brings its own grace: the stop at half time after a stop moves the ball
-        // to the centre spot, and robots need the time to clear it as after any other stop.
-        let command_seq = self.sim.referee.command_seq();
-        if play != previous || command_seq != self.play_since.1 {
-            self.play_since = (play, command_seq, now);
-        }
+        let previous = self.grace.note(play, self.sim.referee.command_seq(), now);
         // The kick-off may be taken: from now the ball is the kicker's, and everyone must be home.
         let kickoff_starts = matches!(play, PlayState::Kickoff(_)) && matches!(previous, PlayState::PrepareKickoff(_));
-        let settled = (now - self.play_since.2).as_secs_f64() > COMPLY_S;
+        let settled = self.grace.settled(now);
         let physics = &self.sim.physics;
         let f = &physics.field;
         let own = crate::sim::defended_side(team, self.sim.referee.stage());
@@ -502,6 +522,23 @@ mod tests {
         let s = summarise(&[one(3, 1), one(2, 0), one(4, 4)]);
         assert_eq!(s.violations["ball_distance"], 9);
         assert_eq!(s.violations_after_shove["ball_distance"], 5);
+    }
+
+    /// The rules are checked two seconds after a command, a command that leaves play as it was
+    /// (a stop after a stop) included, and after a change of play that no command made.
+    #[test]
+    fn every_command_brings_its_own_grace() {
+        use crate::sim::PlayState;
+        let s = |secs: f64| TimeNs((secs * 1e9) as i64);
+        let mut grace = Grace { play: PlayState::Halt, command_seq: 0, since: TimeNs::ZERO };
+        assert_eq!(grace.note(PlayState::Stop, 1, s(10.0)), PlayState::Halt);
+        assert!(!grace.settled(s(11.9)) && grace.settled(s(12.1)));
+        assert_eq!(grace.note(PlayState::Stop, 1, s(12.1)), PlayState::Stop);
+        assert!(grace.settled(s(12.1)), "the same command again: no new grace");
+        grace.note(PlayState::Stop, 2, s(12.5));
+        assert!(!grace.settled(s(14.0)) && grace.settled(s(14.6)));
+        grace.note(PlayState::Running, 2, s(20.0));
+        assert!(!grace.settled(s(21.0)), "a free kick taken is a change of play without a command");
     }
 
     #[test]
