@@ -222,13 +222,13 @@ impl Scene {
         };
         consider(clamped);
         for c in &self.capsules {
-            // Only the obstacles holding the point: the way out of one further off leads towards it,
-            // and taken as nearest it would send a robot wedged between two others across the field.
-            if point_segment_distance_sq(clamped, c.a, c.b) >= c.radius_sq {
-                continue;
-            }
             let (cx, cy) = closest_on_segment(clamped, c.a, c.b);
             let (mut dx, mut dy) = (clamped.x_mm - cx, clamped.y_mm - cy);
+            // Only the obstacles holding the point: the way out of one further off leads towards it,
+            // and taken as nearest it would send a robot wedged between two others across the field.
+            if dx * dx + dy * dy >= c.radius_sq {
+                continue;
+            }
             let len = libm::sqrt(dx * dx + dy * dy);
             if len < 1e-9 {
                 // On the axis: leave at right angles to it (or along x for a standing obstacle).
