@@ -49,6 +49,9 @@ const ESCAPE_AREA_MM_PER_S: f64 = 600.0;
 /// From a tick to its command moving the robot, seconds: in the simulator a robot's velocity
 /// trails the commands by some two intervals.
 const COMMAND_TAKES_EFFECT_S: f64 = 0.07;
+/// How far beyond the field lines a robot's centre may run, millimetres: the cameras see that far,
+/// and not into the corners behind the goals, where a robot lost from view is driven blind.
+const IN_SIGHT_BEYOND_LINES_MM: f64 = 120.0;
 
 /// Everything that sets how the team plays.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -377,12 +380,17 @@ impl Pipeline {
                 (vx, vy) = (vx * k, vy * k);
             }
         }
+        // From where the robot will be when this command takes effect: until then it goes on as it
+        // goes now.
+        let ahead = here + Vec2::new(measured.0, measured.1) * COMMAND_TAKES_EFFECT_S;
+        let ahead = if ahead.is_finite() { ahead } else { here };
+        let accel = limits.max_accel_mm_per_s2;
+        // Out of sight a robot only stops going further: its path brings it back, and a push back
+        // from behind a goal would be a push into the defence area.
+        for keep_out in out_of_sight(&self.config.ai.field) {
+            (vx, vy) = brake_short_of(&keep_out, ahead.point(), (vx, vy), accel, dt_s, 0.0);
+        }
         if intent.avoid_defence_areas {
-            // From where the robot will be when this command takes effect: until then it goes on
-            // as it goes now.
-            let ahead = here + Vec2::new(measured.0, measured.1) * COMMAND_TAKES_EFFECT_S;
-            let ahead = if ahead.is_finite() { ahead } else { here };
-            let accel = limits.max_accel_mm_per_s2;
             for side in [Side::Negative, Side::Positive] {
                 let keep_out = defence_area_keep_out(&self.config.ai.field, side, self.config.ai.robot.radius_mm);
                 (vx, vy) = brake_short_of(&keep_out, ahead.point(), (vx, vy), accel, dt_s, ESCAPE_AREA_MM_PER_S);
@@ -414,6 +422,18 @@ impl Pipeline {
         let braking = libm::sqrt(2.0 * alpha * 0.8 * error_rad.abs());
         (error_rad.abs() * TURN_GAIN_PER_S).min(braking).min(w_max) * error_rad.signum()
     }
+}
+
+/// Where no robot's centre may run: beyond each field line by more than the cameras see.
+fn out_of_sight(field: &FieldGeometry) -> [KeepOutBox; 4] {
+    let (x, y) = (field.half_length_mm() + IN_SIGHT_BEYOND_LINES_MM, field.half_width_mm() + IN_SIGHT_BEYOND_LINES_MM);
+    let (inf, neg) = (f64::INFINITY, f64::NEG_INFINITY);
+    [
+        KeepOutBox { min_x_mm: x, min_y_mm: neg, max_x_mm: inf, max_y_mm: inf },
+        KeepOutBox { min_x_mm: neg, min_y_mm: neg, max_x_mm: -x, max_y_mm: inf },
+        KeepOutBox { min_x_mm: neg, min_y_mm: y, max_x_mm: inf, max_y_mm: inf },
+        KeepOutBox { min_x_mm: neg, min_y_mm: neg, max_x_mm: inf, max_y_mm: -y },
+    ]
 }
 
 /// Where a field robot's centre must not be: the defence area on `side` grown by the robot's
@@ -555,6 +575,35 @@ mod tests {
         intent.avoid_defence_areas = false;
         let goalie = brain.command_for(&intent, &me, &world);
         assert!(field_vx(&goalie) > v + 100.0, "goalie {} field player {v}", field_vx(&goalie));
+    }
+
+    /// A robot racing after a target beyond the goal line, beside the goal, is braked so that it
+    /// stops within sight of the cameras; one already beyond that goes no further out, and is not
+    /// pushed back either (its path brings it back).
+    #[test]
+    fn a_robot_is_braked_within_sight() {
+        let mut brain = Pipeline::new(PipelineConfig::division_b(Team::Blue, 3));
+        let f = brain.config.ai.field.clone();
+        let y_mm = f.half_width_mm() - 300.0;
+        let beyond_x = f.half_length_mm() + f.boundary_mm - 100.0;
+        let world = |me: &RobotState| WorldState {
+            now_ns: TimeNs::ZERO,
+            robots: vec![me.clone()],
+            ball: None,
+            possession: crate::Possession::Free,
+            stale_camera_ids: vec![],
+        };
+        let mut intent = Intent::halt(1, Vec2::new(beyond_x, y_mm), 0.0);
+        (intent.halt, intent.direct, intent.max_speed_mm_per_s) = (false, true, 3000.0);
+        let racing = RobotState { y_mm, ..our_robot_1(f.half_length_mm() - 600.0, 2500.0) };
+        let c = brain.command_for(&intent, &racing, &world(&racing));
+        let ahead_mm = racing.x_mm + racing.vx_mm_per_s * COMMAND_TAKES_EFFECT_S;
+        let gap_mm = f.half_length_mm() + IN_SIGHT_BEYOND_LINES_MM - ahead_mm;
+        let (v, a, dt) = (c.forward_mm_per_s, brain.config.motion.max_accel_mm_per_s2, 1.0 / 30.0);
+        assert!(v > 0.0 && v * dt + v * v / (2.0 * a) <= gap_mm + 1e-6, "v {v} gap {gap_mm}");
+        let out = RobotState { y_mm, ..our_robot_1(f.half_length_mm() + IN_SIGHT_BEYOND_LINES_MM + 50.0, 0.0) };
+        let c = brain.command_for(&intent, &out, &world(&out));
+        assert!(c.forward_mm_per_s.abs() < 1e-9, "{c:?}");
     }
 
     /// A robot after a target that moves across its path (a rolling ball it comes round) takes on
