@@ -184,7 +184,7 @@ pub struct BallTrack {
     pub camera_seen_ns: BTreeMap<u8, TimeNs>,
     /// Below this speed a sliding ball rolls; `None` when rolling.
     pub sliding_above_mm_per_s: Option<f64>,
-    /// Time of the last kick-like jump, while its speed is still being learned.
+    /// Time of the last kick-like jump, while the ball still slides from it.
     kick_ns: Option<TimeNs>,
     relocation: Option<Pending>,
 }
@@ -835,17 +835,26 @@ impl Tracker {
             return;
         }
         let speed = libm::hypot(ball.x.velocity(), ball.y.velocity());
-        // Right after a kick the ball slides until it has lost 2/7 of its speed (a solid sphere).
+        // After a kick the ball slides until it has lost 2/7 of its kick speed (a solid sphere). The
+        // filter's speed trails a kick by a few frames, so the kick speed is taken again at every
+        // detection of the slide, as the speed now and what sliding has taken off since the kick:
+        // taken once, early, it came out low, and the ball was counted sliding long after it rolled.
         if let Some(kick) = ball.kick_ns {
-            if at.0 - kick.0 <= 60_000_000 {
-                let roll_below = speed * 5.0 / 7.0;
-                ball.sliding_above_mm_per_s = Some(ball.sliding_above_mm_per_s.unwrap_or(0.0).max(roll_below));
-            } else {
-                ball.kick_ns = None;
+            let since_s = seconds_between(kick, at);
+            let kick_speed = speed + c.ball_slide_decel_mm_per_s2 * since_s;
+            let roll_below = kick_speed * 5.0 / 7.0;
+            ball.sliding_above_mm_per_s = Some(ball.sliding_above_mm_per_s.unwrap_or(0.0).max(roll_below));
+            // No ball slides longer than its top speed's slide lasts.
+            let longest_slide_s = c.ball_max_speed_mm_per_s * 2.0 / 7.0 / c.ball_slide_decel_mm_per_s2.max(1.0);
+            if since_s > longest_slide_s {
+                ball.sliding_above_mm_per_s = None;
             }
         }
         if ball.sliding_above_mm_per_s.is_some_and(|r| speed <= r) {
             ball.sliding_above_mm_per_s = None;
+        }
+        if ball.sliding_above_mm_per_s.is_none() {
+            ball.kick_ns = None;
         }
         ball.camera_seen_ns.insert(camera_id, at);
         ball.relocation = None;

@@ -246,6 +246,44 @@ fn rolling_ball_prediction_decelerates() {
     assert!((b.x_mm - x).abs() < 15.0, "{} vs {x}", b.x_mm);
 }
 
+/// A kicked ball slides until it has lost 2/7 of its speed, then rolls: the tracker tells when it
+/// turns to rolling within a few frames, though its speed trails the kick, and the prediction of the
+/// rolling ball to a live latency ahead stays within a few millimetres.
+#[test]
+fn a_kicked_ball_is_seen_to_turn_to_rolling() {
+    let mut w = world();
+    let (slide, roll) = (3400.0, 350.0);
+    let (kick_speed, kick_s) = (4000.0, 0.25);
+    let roll_from_s = kick_s + kick_speed * 2.0 / 7.0 / slide;
+    // Along x from -2000 mm: at rest, then kicked, sliding, rolling.
+    let at = |t: f64| -> f64 {
+        let slid_s = (t - kick_s).clamp(0.0, roll_from_s - kick_s);
+        let rolled_s = (t - roll_from_s).max(0.0);
+        let roll_speed = kick_speed - slide * slid_s;
+        -2000.0 + kick_speed * slid_s - 0.5 * slide * slid_s * slid_s + roll_speed * rolled_s
+            - 0.5 * roll * rolled_s * rolled_s
+    };
+    let mut rolling_seen_s = None;
+    let mut worst_mm: f64 = 0.0;
+    for k in 0..60u32 {
+        let t = f64::from(k) * FRAME_NS as f64 * 1e-9;
+        w.on_detections(&frame(0, k, vec![], vec![ball(at(t), 0.0)]));
+        let Some(b) = w.tracker().ball() else { continue };
+        if t > roll_from_s && b.sliding_above_mm_per_s.is_none() && rolling_seen_s.is_none() {
+            rolling_seen_s = Some(t);
+        }
+        // Rolling for a few frames: predicted 45 ms ahead.
+        if t > roll_from_s + 0.1 {
+            let now = TimeNs(i64::from(k) * FRAME_NS + 45_000_000);
+            let predicted = w.predict(now).ball.unwrap();
+            worst_mm = worst_mm.max((predicted.x_mm - at(now.as_secs_f64())).abs());
+        }
+    }
+    let seen = rolling_seen_s.expect("the ball is never counted rolling");
+    assert!(seen - roll_from_s < 0.05, "rolling from {roll_from_s:.3} s, counted so from {seen:.3} s");
+    assert!(worst_mm < 3.0, "rolling ball predicted {worst_mm:.2} mm off");
+}
+
 /// A ball rolling into a wall is predicted back off it, slower.
 #[test]
 fn ball_bounces_off_the_wall() {
