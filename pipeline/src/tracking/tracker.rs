@@ -843,12 +843,10 @@ impl Tracker {
             let since_s = seconds_between(kick, at);
             let kick_speed = speed + c.ball_slide_decel_mm_per_s2 * since_s;
             let roll_below = kick_speed * 5.0 / 7.0;
-            ball.sliding_above_mm_per_s = Some(ball.sliding_above_mm_per_s.unwrap_or(0.0).max(roll_below));
             // No ball slides longer than its top speed's slide lasts.
             let longest_slide_s = c.ball_max_speed_mm_per_s * 2.0 / 7.0 / c.ball_slide_decel_mm_per_s2.max(1.0);
-            if since_s > longest_slide_s {
-                ball.sliding_above_mm_per_s = None;
-            }
+            ball.sliding_above_mm_per_s =
+                (since_s <= longest_slide_s).then(|| ball.sliding_above_mm_per_s.unwrap_or(0.0).max(roll_below));
         }
         if ball.sliding_above_mm_per_s.is_some_and(|r| speed <= r) {
             ball.sliding_above_mm_per_s = None;
