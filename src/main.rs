@@ -1693,6 +1693,16 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     "    ours (commands known) {:8.3}, theirs {:.3}",
                     f.own_position_ratio, f.opponent_position_ratio
                 );
+                for m in &f.position_ratio_by_motion {
+                    println!(
+                        "      {:6} {:12} {:8.3}   ({:4.1} % of the team's detections, {:4.1} % of all squared error)",
+                        if m.ours { "ours" } else { "theirs" },
+                        format!("{:?}", m.motion).to_lowercase(),
+                        m.ratio,
+                        100.0 * m.share,
+                        100.0 * m.error_share
+                    );
+                }
                 println!("  velocity RMSE              {:8.1} mm/s (target <= 80) {}", vel, mark(vel <= 80.0));
                 println!(
                     "  own robots predicted       {:8.2} mm  (target <= 5)   {}   median {:.2} mm; {:.2} mm without commands",

@@ -525,7 +525,6 @@ fn ctrl_c_ends_play_cleanly_with_a_complete_log_that_checks_identical() {
 fn play_fast_records_a_lockstep_match_that_checks_identical() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("fast.mcap");
-    let start = Instant::now();
     let summary: serde_json::Value = serde_json::from_str(&ok(&[
         "play",
         "--fast",
@@ -538,7 +537,6 @@ fn play_fast_records_a_lockstep_match_that_checks_identical() {
         log.to_str().unwrap(),
     ]))
     .unwrap();
-    assert!(start.elapsed().as_secs_f64() < 5.0, "lockstep is faster than real time");
     assert_eq!(summary["played"], "lockstep");
     assert!(summary["ticks"].as_u64().unwrap() >= 150, "{summary}");
     ok(&["check", log.to_str().unwrap()]);

@@ -2,8 +2,9 @@
 //! with a constant-velocity model whose process noise is a random
 //! acceleration, built on `adskalman`'s predict and update. A heading filter
 //! wraps its innovation and its position into (-π, π]. A robot's x and y
-//! filters carry two such models, quiet and manoeuvring, mixed as an
-//! interacting multiple model.
+//! filters carry three models, quiet, ramping and manoeuvring, mixed as an
+//! interacting multiple model; their states also hold the acceleration, which
+//! the ramping model keeps (constant acceleration) and the others do not.
 //!
 //! Every step can be recorded (prior, posterior, transition) so that a
 //! Rauch–Tung–Striebel pass can smooth the track afterwards; the transition
@@ -13,7 +14,10 @@
 
 use crate::TimeNs;
 use adskalman::{CovarianceUpdateMethod, ObservationModel, StateAndCovariance, TransitionModelLinearNoControl};
-use nalgebra::{Matrix1, Matrix1x2, Matrix2, Matrix2x1, U1, U2, Vector1, Vector2};
+use nalgebra::allocator::Allocator;
+use nalgebra::{
+    DefaultAllocator, DimName, Matrix1, Matrix2, Matrix3, OMatrix, OVector, U1, U2, U3, Vector1, Vector2, Vector3,
+};
 
 /// Seconds between two times, signed (state arithmetic, not display).
 pub(crate) fn seconds_between(from: TimeNs, to: TimeNs) -> f64 {
@@ -22,53 +26,98 @@ pub(crate) fn seconds_between(from: TimeNs, to: TimeNs) -> f64 {
 
 pub use crate::geom::wrap_angle;
 
-/// Constant velocity over `dt`, with white acceleration noise held over the step.
-struct ConstantVelocity {
-    f: Matrix2<f64>,
-    ft: Matrix2<f64>,
-    q: Matrix2<f64>,
+/// A linear motion model over one step: transition and process noise.
+struct LinearMotion<D: DimName>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    f: OMatrix<f64, D, D>,
+    ft: OMatrix<f64, D, D>,
+    q: OMatrix<f64, D, D>,
 }
 
-impl ConstantVelocity {
-    fn new(dt_s: f64, accel_sigma: f64) -> ConstantVelocity {
-        let f = Matrix2::new(1.0, dt_s, 0.0, 1.0);
-        let (dt2, s2) = (dt_s * dt_s, accel_sigma * accel_sigma);
-        let q = Matrix2::new(dt2 * dt2 / 4.0, dt2 * dt_s / 2.0, dt2 * dt_s / 2.0, dt2) * s2;
-        ConstantVelocity { f, ft: f.transpose(), q }
+impl<D: DimName> LinearMotion<D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    fn new(f: OMatrix<f64, D, D>, q: OMatrix<f64, D, D>) -> LinearMotion<D> {
+        LinearMotion { ft: f.transpose(), f, q }
     }
 }
 
-impl TransitionModelLinearNoControl<f64, U2> for ConstantVelocity {
-    fn F(&self) -> &Matrix2<f64> {
+/// Constant velocity over `dt`, with white acceleration noise held over the step.
+fn constant_velocity(dt_s: f64, accel_sigma: f64) -> LinearMotion<U2> {
+    let f = Matrix2::new(1.0, dt_s, 0.0, 1.0);
+    let (dt2, s2) = (dt_s * dt_s, accel_sigma * accel_sigma);
+    LinearMotion::new(f, Matrix2::new(dt2 * dt2 / 4.0, dt2 * dt_s / 2.0, dt2 * dt_s / 2.0, dt2) * s2)
+}
+
+/// [`constant_velocity`] on (position, velocity, acceleration): whatever acceleration the state held
+/// is dropped for one unknown, of spread `unknown_accel_sigma`, so a model of steady motion can be
+/// mixed with one that ramps.
+fn constant_velocity_dropping_acceleration(dt_s: f64, accel_sigma: f64, unknown_accel_sigma: f64) -> LinearMotion<U3> {
+    let cv = constant_velocity(dt_s, accel_sigma);
+    let mut f = Matrix3::zeros();
+    let mut q = Matrix3::zeros();
+    f.fixed_view_mut::<2, 2>(0, 0).copy_from(&cv.f);
+    q.fixed_view_mut::<2, 2>(0, 0).copy_from(&cv.q);
+    q[(2, 2)] = unknown_accel_sigma * unknown_accel_sigma;
+    LinearMotion::new(f, q)
+}
+
+/// Constant acceleration over `dt`, with white jerk noise held over the step.
+fn constant_acceleration(dt_s: f64, jerk_sigma: f64) -> LinearMotion<U3> {
+    let dt2 = dt_s * dt_s;
+    let f = Matrix3::new(1.0, dt_s, dt2 / 2.0, 0.0, 1.0, dt_s, 0.0, 0.0, 1.0);
+    let g = Vector3::new(dt2 * dt_s / 6.0, dt2 / 2.0, dt_s);
+    LinearMotion::new(f, g * g.transpose() * (jerk_sigma * jerk_sigma))
+}
+
+impl<D: DimName> TransitionModelLinearNoControl<f64, D> for LinearMotion<D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    fn F(&self) -> &OMatrix<f64, D, D> {
         &self.f
     }
-    fn FT(&self) -> &Matrix2<f64> {
+    fn FT(&self) -> &OMatrix<f64, D, D> {
         &self.ft
     }
-    fn Q(&self) -> &Matrix2<f64> {
+    fn Q(&self) -> &OMatrix<f64, D, D> {
         &self.q
     }
 }
 
-/// A direct measurement of the position.
-struct PositionObservation {
-    h: Matrix1x2<f64>,
-    ht: Matrix2x1<f64>,
+/// A direct measurement of the position, the state's first component.
+struct PositionObservation<D: DimName>
+where
+    DefaultAllocator: Allocator<U1, D> + Allocator<D, U1>,
+{
+    h: OMatrix<f64, U1, D>,
+    ht: OMatrix<f64, D, U1>,
     r: Matrix1<f64>,
 }
 
-impl PositionObservation {
-    fn new(sigma: f64) -> PositionObservation {
-        let h = Matrix1x2::new(1.0, 0.0);
-        PositionObservation { h, ht: h.transpose(), r: Matrix1::new(sigma * sigma) }
+impl<D: DimName> PositionObservation<D>
+where
+    DefaultAllocator: Allocator<U1, D> + Allocator<D, U1>,
+{
+    fn new(sigma: f64) -> PositionObservation<D> {
+        let mut h = OMatrix::<f64, U1, D>::zeros();
+        h[0] = 1.0;
+        PositionObservation { ht: h.transpose(), h, r: Matrix1::new(sigma * sigma) }
     }
 }
 
-impl ObservationModel<f64, U2, U1> for PositionObservation {
-    fn H(&self) -> &Matrix1x2<f64> {
+impl<D: DimName> ObservationModel<f64, D, U1> for PositionObservation<D>
+where
+    DefaultAllocator:
+        Allocator<D, D> + Allocator<D> + Allocator<U1, D> + Allocator<D, U1> + Allocator<U1, U1> + Allocator<U1>,
+{
+    fn H(&self) -> &OMatrix<f64, U1, D> {
         &self.h
     }
-    fn HT(&self) -> &Matrix2x1<f64> {
+    fn HT(&self) -> &OMatrix<f64, D, U1> {
         &self.ht
     }
     fn R(&self) -> &Matrix1<f64> {
@@ -98,48 +147,100 @@ pub(crate) struct Snapshot {
     steps: usize,
 }
 
-/// Two constant-velocity models of one axis, a quiet one (cruising or standing) and a manoeuvring one,
-/// mixed as an interacting multiple model (Blom and Bar-Shalom 1988): the quiet model smooths hard
-/// while the motion is steady, the manoeuvring one takes over within a frame or two of a change.
+/// The models of a robot axis's mixture.
+const MODELS: usize = 3;
+/// Standing or cruising: constant velocity with little process noise.
+const QUIET: usize = 0;
+/// Speeding up or slowing down steadily: constant acceleration with little jerk.
+const RAMP: usize = 1;
+/// Anything else (a start, a stop, a turn): constant velocity with much process noise.
+const MANOEUVRE: usize = 2;
+
+/// How a robot axis's models are set up: see [`AxisFilter::with_modes`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModeSetup {
+    /// Acceleration noise of the quiet model, per second squared.
+    pub quiet_accel_sigma: f64,
+    /// Jerk noise of the ramping model, per second cubed; negative for no ramping model.
+    pub ramp_jerk_sigma: f64,
+    /// How unsure of the acceleration the steady models are, per second squared: they do not use it, but
+    /// the ramping model starts from their mixture, and with none it could never learn a ramp that
+    /// began while they held the motion.
+    pub unknown_accel_sigma: f64,
+    /// Mean time spent in each model (quiet, ramping, manoeuvring) before switching, seconds.
+    pub sojourn_s: [f64; MODELS],
+}
+
+/// The models of one axis, mixed as an interacting multiple model (Blom and Bar-Shalom 1988): the
+/// quiet model smooths hard while the motion is steady, the ramping one while it speeds up or slows
+/// down at a steady rate, the manoeuvring one takes over within a frame or two of a change.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Modes {
-    x: [Vector2<f64>; 2],
-    p: [Matrix2<f64>; 2],
-    /// Probability of each model (quiet, manoeuvring).
-    mu: [f64; 2],
-    quiet_accel_sigma: f64,
-    /// Mean time spent in each model before switching, seconds.
-    sojourn_s: [f64; 2],
+    /// Each model's (position, velocity, acceleration).
+    x: [Vector3<f64>; MODELS],
+    p: [Matrix3<f64>; MODELS],
+    /// Probability of each model.
+    mu: [f64; MODELS],
+    setup: ModeSetup,
 }
 
 impl Modes {
-    /// The mixture of the models as one mean and covariance.
-    fn combined(&self, wrap: bool) -> (Vector2<f64>, Matrix2<f64>) {
-        let x0 = self.x[0];
-        let mut mean = Vector2::zeros();
-        for j in 0..2 {
-            mean += self.mu[j] * (x0 + offset(self.x[j], x0, wrap));
+    fn ramps(&self) -> bool {
+        self.setup.ramp_jerk_sigma >= 0.0
+    }
+
+    /// The models' mixture under weights `w` as one mean and covariance.
+    fn mixture(&self, w: &[f64; MODELS], wrap: bool) -> (Vector3<f64>, Matrix3<f64>) {
+        if !wrap {
+            // The same sums without the detour through the first model's state, which only an angle needs.
+            let mut mean = Vector3::zeros();
+            for (wj, xj) in w.iter().zip(&self.x) {
+                mean += *wj * xj;
+            }
+            let mut p = Matrix3::zeros();
+            for ((wj, xj), pj) in w.iter().zip(&self.x).zip(&self.p) {
+                let d = xj - mean;
+                p += *wj * (pj + d * d.transpose());
+            }
+            return (mean, p.symmetric_part());
         }
-        let mut p = Matrix2::zeros();
-        for j in 0..2 {
-            let d = offset(x0 + offset(self.x[j], x0, wrap), mean, wrap);
-            p += self.mu[j] * (self.p[j] + d * d.transpose());
+        let x0 = self.x[0];
+        let mut mean = Vector3::zeros();
+        for (wj, xj) in w.iter().zip(&self.x) {
+            mean += *wj * (x0 + offset(*xj, x0, wrap));
+        }
+        let mut p = Matrix3::zeros();
+        for ((wj, xj), pj) in w.iter().zip(&self.x).zip(&self.p) {
+            let d = offset(x0 + offset(*xj, x0, wrap), mean, wrap);
+            p += *wj * (pj + d * d.transpose());
         }
         if wrap {
             mean[0] = wrap_angle(mean[0]);
         }
         (mean, p.symmetric_part())
     }
+
+    /// The mixture of the models as one (position, velocity) and covariance.
+    fn combined(&self, wrap: bool) -> (Vector2<f64>, Matrix2<f64>) {
+        let (x, p) = self.mixture(&self.mu, wrap);
+        (x.fixed_rows::<2>(0).into_owned(), p.fixed_view::<2, 2>(0, 0).into_owned())
+    }
 }
 
 /// `a - b`, the position the short way round for an angle.
-fn offset(a: Vector2<f64>, b: Vector2<f64>, wrap: bool) -> Vector2<f64> {
+fn offset<D: DimName>(a: OVector<f64, D>, b: OVector<f64, D>, wrap: bool) -> OVector<f64, D>
+where
+    DefaultAllocator: Allocator<D>,
+{
     let mut d = a - b;
     if wrap {
         d[0] = wrap_angle(d[0]);
     }
     d
 }
+
+/// A state and its covariance.
+type Estimate<D> = (OVector<f64, D>, OMatrix<f64, D, D>);
 
 /// Log of the normal density of innovation `nu` with variance `s`.
 fn log_likelihood(nu: f64, s: f64) -> f64 {
@@ -165,8 +266,8 @@ pub struct AxisFilter {
     modes: Option<Modes>,
     history: Option<Vec<AxisStep>>,
     /// The chance of each model staying over the last step's length (by its bits): frames come at a
-    /// steady rate, so most steps ask for the very same two exponentials.
-    stay_of: Option<(u64, [f64; 2])>,
+    /// steady rate, so most steps ask for the very same exponentials.
+    stay_of: Option<(u64, [f64; MODELS])>,
 }
 
 impl AxisFilter {
@@ -192,20 +293,40 @@ impl AxisFilter {
         }
     }
 
-    /// Makes this a two-model filter: besides the constant-velocity model with the acceleration noise given
-    /// to each step, a quiet one with `quiet_accel_sigma`; each kept for `sojourn_s` seconds on average
-    /// (quiet, manoeuvring) before the motion switches. It starts manoeuvring.
-    pub fn with_quiet_mode(mut self, quiet_accel_sigma: f64, sojourn_s: [f64; 2]) -> AxisFilter {
-        let valid = quiet_accel_sigma.is_finite() && quiet_accel_sigma >= 0.0 && sojourn_s.iter().all(|s| *s > 0.0);
+    /// Makes this a robot axis's filter of three models: besides the constant-velocity model with the
+    /// acceleration noise given to each step (manoeuvring), a quiet one and a ramping one as `setup` says.
+    /// It starts manoeuvring.
+    pub fn with_modes(mut self, setup: ModeSetup) -> AxisFilter {
+        let valid = setup.quiet_accel_sigma.is_finite()
+            && setup.quiet_accel_sigma >= 0.0
+            && !setup.ramp_jerk_sigma.is_nan()
+            && setup.unknown_accel_sigma.is_finite()
+            && setup.unknown_accel_sigma >= 0.0
+            && setup.sojourn_s.iter().all(|s| *s > 0.0);
         if valid {
-            self.modes = Some(Modes { x: [self.x; 2], p: [self.p; 2], mu: [0.0, 1.0], quiet_accel_sigma, sojourn_s });
+            let x = Vector3::new(self.x[0], self.x[1], 0.0);
+            let mut p = Matrix3::zeros();
+            p.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.p);
+            let mut mu = [0.0; MODELS];
+            mu[MANOEUVRE] = 1.0;
+            self.modes = Some(Modes { x: [x; MODELS], p: [p; MODELS], mu, setup });
         }
         self
     }
 
     /// Probability that the motion is in the quiet model (0 for a one-model filter).
     pub fn quiet_probability(&self) -> f64 {
-        self.modes.map_or(0.0, |m| m.mu[0])
+        self.modes.map_or(0.0, |m| m.mu[QUIET])
+    }
+
+    /// Probability that the motion is in the ramping model (0 for a one-model filter).
+    pub fn ramp_probability(&self) -> f64 {
+        self.modes.map_or(0.0, |m| m.mu[RAMP])
+    }
+
+    /// The acceleration estimate, per second squared (0 for a one-model filter).
+    pub fn acceleration(&self) -> f64 {
+        self.modes.map_or(0.0, |m| m.mixture(&m.mu, self.wrap).0[2])
     }
 
     /// Keeps every step from now on, for [`crate::tracking::smooth_detections`].
@@ -275,7 +396,7 @@ impl AxisFilter {
     /// The estimate carried to `time_ns` by the constant-velocity model, without changing the filter:
     /// (position, velocity, position variance).
     pub fn predicted(&self, time_ns: TimeNs, accel_sigma: f64) -> (f64, f64, f64) {
-        let model = ConstantVelocity::new(seconds_between(self.time_ns, time_ns), accel_sigma);
+        let model = constant_velocity(seconds_between(self.time_ns, time_ns), accel_sigma);
         let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
         let pos = if self.wrap { wrap_angle(prior.state()[0]) } else { prior.state()[0] };
         (pos, prior.state()[1], prior.covariance()[(0, 0)])
@@ -292,16 +413,14 @@ impl AxisFilter {
     /// Carries the filter to `time_ns` (a prior), shifted by a known control effect
     /// (`d_position`, `d_velocity`) such as the ball's friction.
     pub fn predict_to(&mut self, time_ns: TimeNs, accel_sigma: f64, d_position: f64, d_velocity: f64) {
-        let shift = Vector2::new(d_position, d_velocity);
-        self.predict_modes(time_ns, None, accel_sigma, [shift; 2]);
+        self.predict_modes(time_ns, None, accel_sigma, Vector2::new(d_position, d_velocity));
     }
 
-    /// Carries the filter to `time_ns` with a robot's own command as the control input of the quiet
-    /// model, which becomes the robot doing as it was told: shifted by the commanded effect
-    /// (`d_position`, `d_velocity`), with `commanded_accel_sigma` for what the firmware and the
-    /// wheels make of it. The manoeuvring model keeps plain constant velocity with `accel_sigma`, so a
-    /// robot that does not do as told (blocked, bumped) is followed by it. A one-model filter takes
-    /// the command with `commanded_accel_sigma`.
+    /// Carries the filter to `time_ns` with a robot's own command as the control input: every model is
+    /// shifted by the commanded effect (`d_position`, `d_velocity`), and the quiet one becomes the robot
+    /// doing as it was told, with `commanded_accel_sigma` for what the firmware and the wheels make of
+    /// it. The manoeuvring model keeps `accel_sigma`, so a robot that does not do as told (blocked,
+    /// bumped) is still followed. A one-model filter takes the command with `commanded_accel_sigma`.
     pub fn predict_commanded(
         &mut self,
         time_ns: TimeNs,
@@ -312,41 +431,34 @@ impl AxisFilter {
     ) {
         let shift = Vector2::new(d_position, d_velocity);
         if self.modes.is_some() {
-            self.predict_modes(time_ns, Some(commanded_accel_sigma), accel_sigma, [shift, Vector2::zeros()]);
+            self.predict_modes(time_ns, Some(commanded_accel_sigma), accel_sigma, shift);
         } else {
-            self.predict_modes(time_ns, None, commanded_accel_sigma, [shift; 2]);
+            self.predict_modes(time_ns, None, commanded_accel_sigma, shift);
         }
     }
 
     /// The prediction step: the quiet model's acceleration sigma (`None`: its own), the manoeuvring
-    /// one's, and each model's control shift (quiet, manoeuvring); a one-model filter takes the
-    /// manoeuvring sigma and the second shift.
-    fn predict_modes(
-        &mut self,
-        time_ns: TimeNs,
-        quiet_sigma: Option<f64>,
-        accel_sigma: f64,
-        shifts: [Vector2<f64>; 2],
-    ) {
+    /// one's (a one-model filter's), and the control shift of (position, velocity).
+    fn predict_modes(&mut self, time_ns: TimeNs, quiet_sigma: Option<f64>, accel_sigma: f64, shift: Vector2<f64>) {
         let dt = seconds_between(self.time_ns, time_ns);
-        let model = ConstantVelocity::new(dt, accel_sigma);
+        let model = constant_velocity(dt, accel_sigma);
         let (x, p, modes) = match self.modes {
             None => {
                 let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
-                (prior.state() + shifts[1], *prior.covariance(), None)
+                (prior.state() + shift, *prior.covariance(), None)
             }
             Some(m) => {
-                let sigmas = [quiet_sigma.unwrap_or(m.quiet_accel_sigma), accel_sigma];
+                let quiet_sigma = quiet_sigma.unwrap_or(m.setup.quiet_accel_sigma);
                 let dt_pos = dt.max(0.0);
                 let stay = match self.stay_of {
                     Some((bits, stay)) if bits == dt_pos.to_bits() => stay,
                     _ => {
-                        let stay = [libm::exp(-dt_pos / m.sojourn_s[0]), libm::exp(-dt_pos / m.sojourn_s[1])];
+                        let stay = m.setup.sojourn_s.map(|s| libm::exp(-dt_pos / s));
                         self.stay_of = Some((dt_pos.to_bits(), stay));
                         stay
                     }
                 };
-                let m = self.mix_and_predict(m, dt, stay, sigmas, shifts);
+                let m = self.mix_and_predict(m, dt, stay, [quiet_sigma, accel_sigma], shift);
                 let (x, p) = m.combined(self.wrap);
                 (x, p, Some(m))
             }
@@ -377,32 +489,56 @@ impl AxisFilter {
         }
     }
 
-    /// The IMM's interaction and prediction: each model starts from the mixture of both weighted by the
-    /// chance of having switched into it over `dt_s`, then is carried by its own process noise.
-    /// `stay` is each model's chance of lasting the step.
+    /// The IMM's interaction and prediction: each model starts from the mixture of all weighted by the
+    /// chance of having switched into it over `dt_s`, then is carried by its own motion. `stay` is each
+    /// model's chance of lasting the step (a model left goes to each other model alike); `sigmas` the
+    /// quiet and the manoeuvring model's acceleration noise; `shift` the control shift of (position,
+    /// velocity).
     fn mix_and_predict(
         &self,
         m: Modes,
         dt_s: f64,
-        stay: [f64; 2],
+        stay: [f64; MODELS],
         sigmas: [f64; 2],
-        shifts: [Vector2<f64>; 2],
+        shift: Vector2<f64>,
     ) -> Modes {
+        let enabled = [true, m.ramps(), true];
         // switch[i][j]: from model i to model j.
-        let switch = [[stay[0], 1.0 - stay[0]], [1.0 - stay[1], stay[1]]];
+        let mut switch = [[0.0; MODELS]; MODELS];
+        for i in 0..MODELS {
+            let others = (0..MODELS).filter(|&j| j != i && enabled[j]).count() as f64;
+            for j in 0..MODELS {
+                switch[i][j] = if i == j {
+                    stay[i]
+                } else if enabled[j] {
+                    (1.0 - stay[i]) / others
+                } else {
+                    0.0
+                };
+            }
+        }
         let mut out = m;
-        for (j, (sigma, shift)) in sigmas.into_iter().zip(shifts).enumerate() {
-            let into_j = [switch[0][j] * m.mu[0], switch[1][j] * m.mu[1]];
-            let c = into_j[0] + into_j[1];
-            let w = if c > 0.0 { [into_j[0] / c, into_j[1] / c] } else { [0.5, 0.5] };
-            let (x0, p0) = Modes { mu: w, ..m }.combined(self.wrap);
-            let prior = ConstantVelocity::new(dt_s, sigma).predict(&StateAndCovariance::new(x0, p0));
-            out.x[j] = prior.state() + shift;
+        for j in 0..MODELS {
+            let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
+            let c: f64 = into_j.iter().sum();
+            if !enabled[j] {
+                out.mu[j] = 0.0;
+                continue;
+            }
+            let w = if c > 0.0 { into_j.map(|v| v / c) } else { [1.0 / MODELS as f64; MODELS] };
+            let (x0, p0) = m.mixture(&w, self.wrap);
+            let motion = match j {
+                QUIET => constant_velocity_dropping_acceleration(dt_s, sigmas[0], m.setup.unknown_accel_sigma),
+                RAMP => constant_acceleration(dt_s, m.setup.ramp_jerk_sigma),
+                _ => constant_velocity_dropping_acceleration(dt_s, sigmas[1], m.setup.unknown_accel_sigma),
+            };
+            let prior = motion.predict(&StateAndCovariance::new(x0, p0));
+            out.x[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
             out.p[j] = *prior.covariance();
             out.mu[j] = c;
         }
-        let total = out.mu[0] + out.mu[1];
-        out.mu = if total > 0.0 { [out.mu[0] / total, out.mu[1] / total] } else { [0.5, 0.5] };
+        let total: f64 = out.mu.iter().sum();
+        out.mu = if total > 0.0 { out.mu.map(|v| v / total) } else { [1.0 / MODELS as f64; MODELS] };
         out
     }
 
@@ -429,25 +565,32 @@ impl AxisFilter {
         }
         let (mut x, p, modes) = match self.modes {
             None => {
-                let (x, p) = self.updated(self.x, self.p, z, sigma)?;
+                let (x, p) = self.updated(self.x, self.p, z, sigma, CovarianceUpdateMethod::JosephForm)?;
                 (x, p, None)
             }
             Some(m) => {
                 let mut out = m;
-                let mut log_l = [0.0; 2];
+                let mut log_l = [f64::NEG_INFINITY; MODELS];
                 for (j, l) in log_l.iter_mut().enumerate() {
+                    if m.mu[j] <= 0.0 {
+                        continue;
+                    }
                     let nu = if self.wrap { wrap_angle(z - m.x[j][0]) } else { z - m.x[j][0] };
                     *l = log_likelihood(nu, m.p[j][(0, 0)].max(0.0) + sigma * sigma);
-                    (out.x[j], out.p[j]) = self.updated(m.x[j], m.p[j], z, sigma)?;
+                    // The plain form, made symmetric: a third of the Joseph form's work, and each model's
+                    // covariance is checked below as the combined one is.
+                    (out.x[j], out.p[j]) =
+                        self.updated(m.x[j], m.p[j], z, sigma, CovarianceUpdateMethod::OptimalKalmanForcedSymmetric)?;
                 }
-                // Bayes on the model probabilities, in logs so that a far measurement does not underflow both.
-                let top = log_l[0].max(log_l[1]);
-                let w = [m.mu[0] * libm::exp(log_l[0] - top), m.mu[1] * libm::exp(log_l[1] - top)];
-                let total = w[0] + w[1];
+                // Bayes on the model probabilities, in logs so that a far measurement does not underflow them all.
+                let top = log_l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let w: [f64; MODELS] =
+                    std::array::from_fn(|j| if m.mu[j] > 0.0 { m.mu[j] * libm::exp(log_l[j] - top) } else { 0.0 });
+                let total: f64 = w.iter().sum();
                 if !(total.is_finite() && total > 0.0) {
                     return Err(FilterRejection::Degenerate);
                 }
-                out.mu = [w[0] / total, w[1] / total];
+                out.mu = w.map(|v| v / total);
                 let (x, p) = out.combined(self.wrap);
                 (x, p, Some(out))
             }
@@ -469,19 +612,24 @@ impl AxisFilter {
     }
 
     /// One Kalman update of (`x`, `p`) with position `z`.
-    fn updated(
+    fn updated<D: DimName>(
         &self,
-        x: Vector2<f64>,
-        p: Matrix2<f64>,
+        x: OVector<f64, D>,
+        p: OMatrix<f64, D, D>,
         z: f64,
         sigma: f64,
-    ) -> Result<(Vector2<f64>, Matrix2<f64>), FilterRejection> {
+        method: CovarianceUpdateMethod,
+    ) -> Result<Estimate<D>, FilterRejection>
+    where
+        DefaultAllocator:
+            Allocator<D, D> + Allocator<D> + Allocator<U1, D> + Allocator<D, U1> + Allocator<U1, U1> + Allocator<U1>,
+    {
         // An angle is unwrapped next to the prediction, so the innovation the crate forms is the short way round.
         let z = if self.wrap { x[0] + wrap_angle(z - x[0]) } else { z };
-        let post = PositionObservation::new(sigma)
-            .update(&StateAndCovariance::new(x, p), &Vector1::new(z), CovarianceUpdateMethod::JosephForm)
+        let post = PositionObservation::<D>::new(sigma)
+            .update(&StateAndCovariance::new(x, p), &Vector1::new(z), method)
             .map_err(|_| FilterRejection::Degenerate)?;
-        let (x, p) = (*post.state(), post.covariance().symmetric_part());
+        let (x, p) = (post.state().clone(), post.covariance().symmetric_part());
         if !x.iter().chain(p.iter()).all(|v| v.is_finite()) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
             return Err(FilterRejection::Degenerate);
         }
@@ -566,7 +714,7 @@ mod tests {
     fn quiet_mode_smooths_steady_motion_and_yields_to_a_manoeuvre() {
         let mut rng = SeededRng::new(7, 0);
         let one = AxisFilter::new(TimeNs::ZERO, 0.0, 500.0, 1.3, 100.0, false);
-        let two = one.clone().with_quiet_mode(200.0, [0.5, 0.2]);
+        let two = one.clone().with_modes(setup(200.0, -1.0, [0.5, 0.3, 0.2]));
         let (mut one, mut two) = (one, two);
         let (mut err_one, mut err_two) = (0.0, 0.0);
         let mut t = TimeNs::ZERO;
@@ -591,6 +739,50 @@ mod tests {
             }
         }
         assert!(err_two < 0.7 * err_one, "two-model {err_two} vs one-model {err_one}");
+    }
+
+    fn setup(quiet_accel_sigma: f64, ramp_jerk_sigma: f64, sojourn_s: [f64; MODELS]) -> ModeSetup {
+        ModeSetup { quiet_accel_sigma, ramp_jerk_sigma, unknown_accel_sigma: 1000.0, sojourn_s }
+    }
+
+    /// On a robot that speeds up and slows down at a steady 2.5 m/s² for a second at a time, the
+    /// ramping model takes over, learns the acceleration, and follows the ramps closer than the
+    /// filter without it.
+    #[test]
+    fn ramping_model_follows_steady_acceleration() {
+        let mut rng = SeededRng::new(11, 0);
+        let start = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 1.3, 100.0, false);
+        let mut with = start.clone().with_modes(setup(100.0, 2000.0, [3.0, 0.6, 0.2]));
+        let mut without = start.with_modes(setup(100.0, -1.0, [3.0, 0.6, 0.2]));
+        let (mut err_with, mut err_without, mut t) = (0.0, 0.0, TimeNs::ZERO);
+        let (mut pos, mut vel) = (0.0, 0.0);
+        let (mut ramp_sum, mut accel_sq, mut n) = (0.0, 0.0, 0.0);
+        for k in 1..=300 {
+            t = t + FRAME;
+            let dt = FRAME.as_secs_f64();
+            // A second up, a second down, and so on.
+            let accel = if (k - 1) / 60 % 2 == 0 { 2500.0 } else { -2500.0 };
+            pos += vel * dt + accel * dt * dt / 2.0;
+            vel += accel * dt;
+            let z = pos + rng.gaussian(1.3);
+            for f in [&mut with, &mut without] {
+                f.predict_to(t, 4000.0, 0.0, 0.0);
+                f.update(z, 1.3).unwrap();
+            }
+            // The second half of each ramp: it is known by then (a turn of the acceleration shows in the
+            // positions only over a score of frames).
+            if k > 60 && (k - 1) % 60 >= 30 {
+                err_with += (with.position() - pos).powi(2);
+                err_without += (without.position() - pos).powi(2);
+                ramp_sum += with.ramp_probability();
+                accel_sq += (with.acceleration() - accel).powi(2);
+                n += 1.0;
+            }
+            assert_eq!(without.ramp_probability(), 0.0);
+        }
+        assert!(ramp_sum / n > 0.5, "mean ramp probability {}", ramp_sum / n);
+        assert!(libm::sqrt(accel_sq / n) < 800.0, "acceleration RMSE {}", libm::sqrt(accel_sq / n));
+        assert!(err_with < 0.7 * err_without, "with the ramping model {err_with} vs without {err_without}");
     }
 
     /// A NaN or infinite measurement is refused and leaves the filter as it was.
@@ -655,9 +847,11 @@ mod tests {
             zs in proptest::collection::vec(prop_oneof![any::<f64>(), -1e5..1e5f64], 1..40),
             gaps in proptest::collection::vec(0i64..500_000_000, 40),
             quiet in 0.0..1000.0f64,
+            ramp in prop_oneof![Just(-1.0), 0.0..50_000.0f64],
             wrap in any::<bool>(),
         ) {
-            let mut f = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 10.0, 100.0, wrap).with_quiet_mode(quiet, [0.5, 0.2]);
+            let mut f = AxisFilter::new(TimeNs::ZERO, 0.0, 0.0, 10.0, 100.0, wrap)
+                .with_modes(setup(quiet, ramp, [0.5, 0.3, 0.2]));
             let mut t = TimeNs::ZERO;
             for (z, gap) in zs.iter().zip(&gaps) {
                 t = t + TimeNs(*gap);
@@ -668,8 +862,9 @@ mod tests {
                 }
                 let m = f.modes.expect("two models");
                 prop_assert!(f.position().is_finite() && f.velocity().is_finite() && f.position_sigma().is_finite());
-                prop_assert!((m.mu[0] + m.mu[1] - 1.0).abs() < 1e-9 && m.mu.iter().all(|p| (0.0..=1.0).contains(p)));
-                let smallest = m.p[0][(0, 0)].min(m.p[1][(0, 0)]);
+                prop_assert!((m.mu.iter().sum::<f64>() - 1.0).abs() < 1e-9 && m.mu.iter().all(|p| (0.0..=1.0).contains(p)));
+                prop_assert!(ramp >= 0.0 || m.mu[RAMP] == 0.0);
+                let smallest = (0..MODELS).filter(|&j| m.mu[j] > 0.0).map(|j| m.p[j][(0, 0)]).fold(f64::INFINITY, f64::min);
                 prop_assert!(f.p[(0, 0)] >= smallest * (1.0 - 1e-9));
             }
         }

@@ -1,7 +1,7 @@
 //! Detections in, tracks out: validation, deduplication, association with
 //! gating, track birth and death, id confusion, per-camera offsets.
 
-use super::filter::{AxisFilter, AxisStep, seconds_between, wrap_angle};
+use super::filter::{AxisFilter, AxisStep, ModeSetup, seconds_between, wrap_angle};
 use crate::{BallDetection, Detections, FieldGeometry, RobotDetection, Team, TimeNs};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -24,6 +24,14 @@ pub struct TrackingConfig {
     pub robot_quiet_accel_sigma_mm_per_s2: f64,
     /// Mean time a robot's motion stays quiet, then manoeuvring, before it switches, seconds.
     pub robot_mode_sojourn_s: [f64; 2],
+    /// Jerk noise of the ramping model of the filter on x and y (a robot speeding up or slowing down at a
+    /// steady rate), millimetres per second cubed; negative for no ramping model.
+    pub robot_ramp_jerk_sigma_mm_per_s3: f64,
+    /// Mean time a robot's motion keeps ramping before it changes, seconds.
+    pub robot_ramp_sojourn_s: f64,
+    /// How unsure of a robot's acceleration the quiet and manoeuvring models are, which the ramping model
+    /// starts from when it takes over, millimetres per second squared.
+    pub robot_unknown_accel_sigma_mm_per_s2: f64,
     /// Robot turn process noise: random angular acceleration, one sigma, radians per second squared.
     pub robot_alpha_sigma_rad_per_s2: f64,
     /// Process noise of the quiet model of our own robots' x and y filters, which becomes the robot
@@ -74,9 +82,12 @@ impl Default for TrackingConfig {
             ball_position_sigma_mm: 1.0,
             robot_accel_sigma_mm_per_s2: 4000.0,
             robot_quiet_accel_sigma_mm_per_s2: 100.0,
-            robot_mode_sojourn_s: [1.5, 0.2],
+            robot_mode_sojourn_s: [3.0, 0.2],
+            robot_ramp_jerk_sigma_mm_per_s3: 2000.0,
+            robot_ramp_sojourn_s: 0.6,
+            robot_unknown_accel_sigma_mm_per_s2: 1000.0,
             robot_alpha_sigma_rad_per_s2: 40.0,
-            robot_commanded_accel_sigma_mm_per_s2: 100.0,
+            robot_commanded_accel_sigma_mm_per_s2: 10.0,
             robot_commanded_alpha_sigma_rad_per_s2: 10.0,
             ball_accel_sigma_mm_per_s2: 1500.0,
             gate_sigmas: 6.0,
@@ -696,7 +707,12 @@ impl Tracker {
         let c = &self.config;
         let f = AxisFilter::new(t, position, velocity, c.robot_position_sigma_mm, 500.0, false);
         if c.robot_quiet_accel_sigma_mm_per_s2 >= 0.0 {
-            f.with_quiet_mode(c.robot_quiet_accel_sigma_mm_per_s2, c.robot_mode_sojourn_s)
+            f.with_modes(ModeSetup {
+                quiet_accel_sigma: c.robot_quiet_accel_sigma_mm_per_s2,
+                ramp_jerk_sigma: c.robot_ramp_jerk_sigma_mm_per_s3,
+                unknown_accel_sigma: c.robot_unknown_accel_sigma_mm_per_s2,
+                sojourn_s: [c.robot_mode_sojourn_s[0], c.robot_ramp_sojourn_s, c.robot_mode_sojourn_s[1]],
+            })
         } else {
             f
         }

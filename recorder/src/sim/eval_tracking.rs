@@ -35,6 +35,49 @@ pub struct ErrorRow {
     pub ball_position_rmse_mm: f64,
 }
 
+/// What a robot was doing at a detection, from the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Motion {
+    /// Slower than 20 mm/s and not speeding up.
+    Standing,
+    /// Moving, its velocity changing by less than 500 mm/s².
+    Cruising,
+    /// Its velocity changing by 500 mm/s² or more.
+    Accelerating,
+}
+
+impl Motion {
+    const ALL: [Motion; 3] = [Motion::Standing, Motion::Cruising, Motion::Accelerating];
+    const STANDING_MM_PER_S: f64 = 20.0;
+    const ACCELERATING_MM_PER_S2: f64 = 500.0;
+
+    fn of(speed_mm_per_s: f64, accel_mm_per_s2: f64) -> Motion {
+        if accel_mm_per_s2 >= Motion::ACCELERATING_MM_PER_S2 {
+            Motion::Accelerating
+        } else if speed_mm_per_s < Motion::STANDING_MM_PER_S {
+            Motion::Standing
+        } else {
+            Motion::Cruising
+        }
+    }
+}
+
+/// The filtered over raw position ratio of one team's robots doing one thing.
+#[derive(Debug, Clone, Serialize)]
+pub struct MotionRatio {
+    /// Our robots (true) or the opponents.
+    pub ours: bool,
+    /// What they were doing.
+    pub motion: Motion,
+    /// Share of that team's detections.
+    pub share: f64,
+    /// Filtered position RMSE over raw.
+    pub ratio: f64,
+    /// Share of all the filter's squared position error at capture.
+    pub error_share: f64,
+}
+
 /// The figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrackingFigures {
@@ -58,6 +101,8 @@ pub struct TrackingFigures {
     pub own_position_ratio: f64,
     /// The same ratio for the opponents alone.
     pub opponent_position_ratio: f64,
+    /// The ratio by what the robot was doing (from the truth), ours and theirs.
+    pub position_ratio_by_motion: Vec<MotionRatio>,
     /// At the tick time: the newest raw detection of each object.
     pub raw_at_now: ErrorRow,
     /// At the tick time: the filter without prediction.
@@ -194,6 +239,7 @@ pub fn tracking(
         position_ratio: acc.filter_capture.pos.value() / acc.raw_capture.pos.value(),
         own_position_ratio: acc.team_capture[0][1].value() / acc.team_capture[0][0].value(),
         opponent_position_ratio: acc.team_capture[1][1].value() / acc.team_capture[1][0].value(),
+        position_ratio_by_motion: by_motion(&acc),
         raw_at_now: acc.raw_now.figures(false),
         filter_at_now: acc.filter_now.figures(true),
         predicted_at_now: acc.predicted_now.figures(true),
@@ -211,6 +257,24 @@ pub fn tracking(
         lost_predictions: acc.lost_predictions,
         counters,
     })
+}
+
+fn by_motion(acc: &Acc) -> Vec<MotionRatio> {
+    let total_sq = acc.filter_capture.pos.sum_sq;
+    let mut rows = Vec::new();
+    for (side, classes) in acc.motion_capture.iter().enumerate() {
+        let team_n: u64 = classes.iter().map(|c| c[0].n).sum();
+        for (motion, [raw, filtered]) in Motion::ALL.into_iter().zip(classes) {
+            rows.push(MotionRatio {
+                ours: side == 0,
+                motion,
+                share: raw.n as f64 / team_n.max(1) as f64,
+                ratio: filtered.value() / raw.value(),
+                error_share: filtered.sum_sq / total_sq,
+            });
+        }
+    }
+    rows
 }
 
 fn add_counters(sum: &mut pipeline::tracking::TrackingCounters, c: &pipeline::tracking::TrackingCounters) {
@@ -239,6 +303,8 @@ struct Acc {
     filter_capture: Row,
     /// Per team (ours, theirs): raw and filtered position at capture.
     team_capture: [[Rms; 2]; 2],
+    /// Per team and motion: raw and filtered position at capture.
+    motion_capture: [[[Rms; 2]; 3]; 2],
     raw_now: Row,
     filter_now: Row,
     predicted_now: Row,
@@ -376,7 +442,8 @@ fn run_seed(
                     world.on_detections(&d);
                     blind.on_detections(&d);
                     let Some(truth) = truths.get(&d.capture_ns) else { continue };
-                    capture_errors(acc, &world, &d, truth, &mut seam);
+                    let before = truths.range(..d.capture_ns).next_back().map(|(_, t)| t);
+                    capture_errors(acc, &world, &d, truth, before, &mut seam);
                     for r in &d.robots {
                         last_raw.insert((r.team, r.robot_id), (r.x_mm, r.y_mm, r.heading_rad));
                     }
@@ -401,6 +468,7 @@ fn capture_errors(
     world: &WorldModel,
     d: &pipeline::Detections,
     truth: &SimTruth,
+    before: Option<&SimTruth>,
     seam: &mut BTreeMap<(Team, u8), SeamState>,
 ) {
     let window = world.config().tracking.seen_window_ns;
@@ -420,6 +488,16 @@ fn capture_errors(
         acc.filter_capture.pos.add(dist(x, y, t.x_mm, t.y_mm));
         acc.team_capture[side][0].add(dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm));
         acc.team_capture[side][1].add(dist(x, y, t.x_mm, t.y_mm));
+        let earlier = before.and_then(|b| {
+            b.robots.iter().find(|e| e.team == r.team && e.robot_id == r.robot_id).map(|e| (b.sim_ns, e))
+        });
+        if let Some((then, e)) = earlier {
+            let dt = (truth.sim_ns.0 - then.0) as f64 * 1e-9;
+            let accel = dist(t.vx_mm_per_s, t.vy_mm_per_s, e.vx_mm_per_s, e.vy_mm_per_s) / dt;
+            let class = Motion::of(t.vx_mm_per_s.hypot(t.vy_mm_per_s), accel) as usize;
+            acc.motion_capture[side][class][0].add(dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm));
+            acc.motion_capture[side][class][1].add(dist(x, y, t.x_mm, t.y_mm));
+        }
         acc.filter_capture.vel.add(dist(track.x.velocity(), track.y.velocity(), t.vx_mm_per_s, t.vy_mm_per_s));
         acc.filter_capture.heading.add(wrap_angle(track.heading.position() - t.heading_rad));
         let err = (x - t.x_mm, y - t.y_mm);
