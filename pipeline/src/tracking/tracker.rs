@@ -37,7 +37,8 @@ pub struct TrackingConfig {
     /// Process noise of the quiet model of our own robots' x and y filters, which becomes the robot
     /// doing as it was told: the world model adds the commanded motion to its prediction, so only
     /// the slip and what the firmware made of the command are left to chance (the manoeuvring model
-    /// keeps constant velocity for a robot held or bumped); millimetres per second squared.
+    /// takes the command too but keeps its own large noise, for a robot held or bumped); millimetres
+    /// per second squared.
     pub robot_commanded_accel_sigma_mm_per_s2: f64,
     /// Process noise of our own robots' heading filters, which take the commanded turn; radians per
     /// second squared.
