@@ -184,9 +184,33 @@ struct Modes {
     setup: ModeSetup,
 }
 
+/// `switch[i][j]`: the chance of going from model `i` to model `j` over a step.
+type Switch = [[f64; MODELS]; MODELS];
+
 impl Modes {
     fn ramps(&self) -> bool {
         self.setup.ramp_jerk_sigma >= 0.0
+    }
+
+    /// The switching chances over a step of `dt_s`: each model lasts it as its sojourn says, and one
+    /// left goes to each other model alike (never to a ramping model switched off).
+    fn switching(&self, dt_s: f64) -> Switch {
+        let enabled = [true, self.ramps(), true];
+        let stay = self.setup.sojourn_s.map(|s| libm::exp(-dt_s / s));
+        let mut switch = [[0.0; MODELS]; MODELS];
+        for (i, row) in switch.iter_mut().enumerate() {
+            let others = (0..MODELS).filter(|&j| j != i && enabled[j]).count() as f64;
+            for (j, chance) in row.iter_mut().enumerate() {
+                *chance = if i == j {
+                    stay[i]
+                } else if enabled[j] {
+                    (1.0 - stay[i]) / others
+                } else {
+                    0.0
+                };
+            }
+        }
+        switch
     }
 
     /// The models' mixture under weights `w` as one mean and covariance.
@@ -265,9 +289,9 @@ pub struct AxisFilter {
     wrap: bool,
     modes: Option<Modes>,
     history: Option<Vec<AxisStep>>,
-    /// The chance of each model staying over the last step's length (by its bits): frames come at a
-    /// steady rate, so most steps ask for the very same exponentials.
-    stay_of: Option<(u64, [f64; MODELS])>,
+    /// The switching chances over the last step's length (by its bits): frames come at a steady rate,
+    /// so most steps ask for the very same ones.
+    switch_of: Option<(u64, Switch)>,
 }
 
 impl AxisFilter {
@@ -289,7 +313,7 @@ impl AxisFilter {
             wrap,
             modes: None,
             history: None,
-            stay_of: None,
+            switch_of: None,
         }
     }
 
@@ -450,15 +474,15 @@ impl AxisFilter {
             Some(m) => {
                 let quiet_sigma = quiet_sigma.unwrap_or(m.setup.quiet_accel_sigma);
                 let dt_pos = dt.max(0.0);
-                let stay = match self.stay_of {
-                    Some((bits, stay)) if bits == dt_pos.to_bits() => stay,
+                let switch = match self.switch_of {
+                    Some((bits, switch)) if bits == dt_pos.to_bits() => switch,
                     _ => {
-                        let stay = m.setup.sojourn_s.map(|s| libm::exp(-dt_pos / s));
-                        self.stay_of = Some((dt_pos.to_bits(), stay));
-                        stay
+                        let switch = m.switching(dt_pos);
+                        self.switch_of = Some((dt_pos.to_bits(), switch));
+                        switch
                     }
                 };
-                let m = self.mix_and_predict(m, dt, stay, [quiet_sigma, accel_sigma], shift);
+                let m = self.mix_and_predict(m, dt, &switch, [quiet_sigma, accel_sigma], shift);
                 let (x, p) = m.combined(self.wrap);
                 (x, p, Some(m))
             }
@@ -490,41 +514,20 @@ impl AxisFilter {
     }
 
     /// The IMM's interaction and prediction: each model starts from the mixture of all weighted by the
-    /// chance of having switched into it over `dt_s`, then is carried by its own motion. `stay` is each
-    /// model's chance of lasting the step (a model left goes to each other model alike); `sigmas` the
+    /// chance of having switched into it over `dt_s` (`switch`), then is carried by its own motion; `sigmas` the
     /// quiet and the manoeuvring model's acceleration noise; `shift` the control shift of (position,
     /// velocity).
-    fn mix_and_predict(
-        &self,
-        m: Modes,
-        dt_s: f64,
-        stay: [f64; MODELS],
-        sigmas: [f64; 2],
-        shift: Vector2<f64>,
-    ) -> Modes {
-        let enabled = [true, m.ramps(), true];
-        // switch[i][j]: from model i to model j.
-        let mut switch = [[0.0; MODELS]; MODELS];
-        for i in 0..MODELS {
-            let others = (0..MODELS).filter(|&j| j != i && enabled[j]).count() as f64;
-            for j in 0..MODELS {
-                switch[i][j] = if i == j {
-                    stay[i]
-                } else if enabled[j] {
-                    (1.0 - stay[i]) / others
-                } else {
-                    0.0
-                };
-            }
-        }
+    fn mix_and_predict(&self, m: Modes, dt_s: f64, switch: &Switch, sigmas: [f64; 2], shift: Vector2<f64>) -> Modes {
         let mut out = m;
+        // Model j reads column j of `switch` and writes its own entries of `out`: an index serves both.
+        #[allow(clippy::needless_range_loop)]
         for j in 0..MODELS {
-            let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
-            let c: f64 = into_j.iter().sum();
-            if !enabled[j] {
+            if j == RAMP && !m.ramps() {
                 out.mu[j] = 0.0;
                 continue;
             }
+            let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
+            let c: f64 = into_j.iter().sum();
             let w = if c > 0.0 { into_j.map(|v| v / c) } else { [1.0 / MODELS as f64; MODELS] };
             let (x0, p0) = m.mixture(&w, self.wrap);
             let motion = match j {
@@ -840,10 +843,11 @@ mod tests {
             }
         }
 
-        /// The two-model filter, fed anything (NaN, huge jumps, long gaps), keeps finite estimates and mode
-        /// probabilities that sum to one; its combined variance is never below the smaller model's.
+        /// The mixture filter, with or without its ramping model, fed anything (NaN, huge jumps, long gaps),
+        /// keeps finite estimates and mode probabilities that sum to one; its combined variance is never
+        /// below the smallest live model's.
         #[test]
-        fn two_model_filter_stays_a_distribution(
+        fn mixture_filter_stays_a_distribution(
             zs in proptest::collection::vec(prop_oneof![any::<f64>(), -1e5..1e5f64], 1..40),
             gaps in proptest::collection::vec(0i64..500_000_000, 40),
             quiet in 0.0..1000.0f64,
@@ -860,7 +864,7 @@ mod tests {
                 if g.update(*z, 1.3).is_ok() {
                     f = g;
                 }
-                let m = f.modes.expect("two models");
+                let m = f.modes.expect("a mixture");
                 prop_assert!(f.position().is_finite() && f.velocity().is_finite() && f.position_sigma().is_finite());
                 prop_assert!((m.mu.iter().sum::<f64>() - 1.0).abs() < 1e-9 && m.mu.iter().all(|p| (0.0..=1.0).contains(p)));
                 prop_assert!(ramp >= 0.0 || m.mu[RAMP] == 0.0);
