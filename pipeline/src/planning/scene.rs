@@ -7,6 +7,8 @@ use crate::{FieldGeometry, Point2Mm, Side};
 const GOAL_WALL_MM: f64 = 20.0;
 /// How far a point pushed out of an obstacle lands beyond its edge, millimetres.
 const ESCAPE_MM: f64 = 1.0;
+/// How much wider a capsule's box is taken when it rules a point out, millimetres.
+const BOX_SLACK_MM: f64 = 1e-3;
 
 /// A moving obstacle swept over the horizon and grown by the clearance: every point within
 /// `radius_mm` of the segment `a`–`b` is blocked.
@@ -164,8 +166,13 @@ impl Scene {
 
     /// Whether the robot's centre may be at `p`.
     pub fn point_free(&self, p: Point2Mm) -> bool {
+        // Outside a capsule's box (grown by its radius) a point is further than the radius from
+        // its axis, so the exact distance is needed only inside the box; the box is taken a
+        // micrometre wider, so that rounding at its edge cannot decide otherwise than the distance.
         self.bounds.contains_closed(p)
-            && self.capsules.iter().all(|c| point_segment_distance_sq(p, c.a, c.b) >= c.radius_sq)
+            && self.capsules.iter().all(|c| {
+                !c.bbox.grown(BOX_SLACK_MM).contains_open(p) || point_segment_distance_sq(p, c.a, c.b) >= c.radius_sq
+            })
             && self.rects.iter().all(|r| !r.contains_open(p))
     }
 
@@ -255,12 +262,10 @@ impl Scene {
             return q;
         }
         // Overlapping obstacles: search outwards, 25 mm rings, 64 directions each.
-        const DIRECTIONS: usize = 64;
         for ring in 1..=400 {
             let r_mm = 25.0 * ring as f64;
-            for k in 0..DIRECTIONS {
-                let angle_rad = std::f64::consts::TAU * k as f64 / DIRECTIONS as f64;
-                let q = point(clamped.x_mm + r_mm * libm::cos(angle_rad), clamped.y_mm + r_mm * libm::sin(angle_rad));
+            for &(cos, sin) in ring_directions() {
+                let q = point(clamped.x_mm + r_mm * cos, clamped.y_mm + r_mm * sin);
                 if self.point_free(q) {
                     return q;
                 }
@@ -268,6 +273,20 @@ impl Scene {
         }
         clamped
     }
+}
+
+/// Directions of the ring search out of overlapping obstacles.
+const RING_DIRECTIONS: usize = 64;
+
+/// The cosine and sine of each ring direction, worked out once (`libm`, so the same everywhere).
+fn ring_directions() -> &'static [(f64, f64); RING_DIRECTIONS] {
+    static DIRECTIONS: std::sync::OnceLock<[(f64, f64); RING_DIRECTIONS]> = std::sync::OnceLock::new();
+    DIRECTIONS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let angle_rad = std::f64::consts::TAU * k as f64 / RING_DIRECTIONS as f64;
+            (libm::cos(angle_rad), libm::sin(angle_rad))
+        })
+    })
 }
 
 fn finite_or(x: f64, fallback: f64) -> f64 {

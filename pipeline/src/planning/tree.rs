@@ -80,7 +80,9 @@ impl Tree {
                 }
                 let diff = if n.depth.is_multiple_of(2) { q.x_mm - n.p.x_mm } else { q.y_mm - n.p.y_mm };
                 let (near, far) = if diff >= 0.0 { (n.kd_high, n.kd_low) } else { (n.kd_low, n.kd_high) };
-                if far != NONE {
+                // A far side already beyond the best would be skipped when it comes off: the best only
+                // gets nearer.
+                if far != NONE && diff * diff < best.1 {
                     pending.push((far, diff * diff));
                 }
                 at = near;
