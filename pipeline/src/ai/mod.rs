@@ -711,6 +711,51 @@ mod tests {
         assert!(goalie_y(0.0).abs() < 60.0, "{}", goalie_y(0.0));
     }
 
+    /// An opponent with the ball in front of our defence area (on the seed's small field, whose
+    /// area is shallow enough) faces a goalie come out along the bisector far enough to hide the
+    /// whole mouth, and a little less far when the ball is further off; the same ball at our own
+    /// field player's feet leaves the goalie on its line, out of that player's way.
+    #[test]
+    fn the_goalie_comes_out_to_hide_the_goal_from_a_near_opponent() {
+        let f = FieldGeometry::small_2005();
+        let cfg = AiConfig::new(Team::Blue, Side::Negative, f.clone());
+        let at_feet = |holder: Vec2| holder + Vec2::from_angle(std::f64::consts::PI) * 94.0;
+        let goalie_target = |holder_team: Team, holder: Vec2| {
+            let ball = at_feet(holder);
+            let mut ai = Ai::new(cfg.clone());
+            ai.on_referee(&referee(RefereeCommand::ForceStart));
+            let mut w = world((ball.x, ball.y));
+            for r in w.robots.iter_mut() {
+                let k = f64::from(r.robot_id);
+                (r.x_mm, r.y_mm, r.heading_rad) = match (r.team, r.robot_id) {
+                    (Team::Blue, 0) => (-2320.0, 0.0, 0.0),
+                    (t, 1) if t == holder_team => (holder.x, holder.y, std::f64::consts::PI),
+                    (Team::Blue, _) => (-600.0 + 300.0 * k, 1200.0, 0.0),
+                    _ => (600.0 + 300.0 * k, -1200.0, std::f64::consts::PI),
+                };
+            }
+            let out = ai.tick(&w);
+            out.intents.iter().find(|i| i.robot_id == 0).unwrap().target
+        };
+        let holder = Vec2::new(-1840.0, 0.0);
+        let ball = at_feet(holder);
+        let spot = goalie_target(Team::Yellow, holder);
+        assert!(spot.x > -2250.0 && spot.x < ball.x && spot.y.abs() < 1.0, "{spot:?}");
+        // Out there the robot (and the ball's radius) covers both rays from the ball to the posts.
+        let block_mm = cfg.robot.radius_mm + cfg.robot.ball_radius_mm;
+        for post_y in [-1.0, 1.0] {
+            let post = Vec2::new(-2450.0, post_y * (f.goal_width_mm / 2.0 - cfg.robot.ball_radius_mm));
+            let ray = (post - ball).unit();
+            assert!((spot - ball).cross(ray).abs() <= block_mm + 1.0, "{spot:?} leaves the post at {post:?} open");
+        }
+        // Further out (nearer the area the goalie clears the ball itself): ours leaves the goalie
+        // on its line, theirs still draws it out.
+        let spot = goalie_target(Team::Blue, Vec2::new(-1600.0, 0.0));
+        assert!(spot.x < -2300.0, "{spot:?}");
+        let spot = goalie_target(Team::Yellow, Vec2::new(-1600.0, 0.0));
+        assert!(spot.x > -2300.0, "{spot:?}");
+    }
+
     /// A ball just outside their defence area can only be touched from inside its margin (a
     /// foul): the ball handler holds off a little way back instead of driving onto it.
     #[test]

@@ -154,7 +154,7 @@ pub fn handle_ball(ctx: &Ctx, id: u8, aim: Aim) -> Intent {
                 let v = libm::sqrt(1500.0 * 1500.0 + 2.0 * ctx.cfg.ball_roll_decel_mm_per_s2 * d * 1.6);
                 (v.min(g.max_kick_mm_per_s), 0.05, "pass")
             }
-            Aim::Clear { .. } => (g.max_kick_mm_per_s * 0.7, 0.3, "clear"),
+            Aim::Clear { .. } => (g.max_kick_mm_per_s * CLEAR_KICK_SHARE, 0.3, "clear"),
         };
         // Keep the ball pressed to the front, where the kicker reaches it.
         let contact = ball_now - Vec2::from_angle(r.heading_rad) * (g.front_mm + g.ball_radius_mm - 8.0);
@@ -301,6 +301,61 @@ pub fn mark(ctx: &Ctx, id: u8, opponent: Vec2) -> Intent {
 /// a field player touching it there would be partly inside the area.
 const GOALIE_CLEARS_BEYOND_AREA_MM: f64 = 250.0;
 
+/// The share of the kicker's top speed a clearance is kicked with.
+const CLEAR_KICK_SHARE: f64 = 0.7;
+/// How much nearer the ball than its own radius and the ball's the goalie comes out, millimetres:
+/// no closer, or it runs into the robot holding the ball.
+const GOALIE_BALL_GAP_MM: f64 = 80.0;
+/// How far in front of the goal line the goalie comes out at most, millimetres (and never
+/// beyond its defence area).
+const GOALIE_MAX_OUT_MM: f64 = 500.0;
+/// Over this much further out than allowed, the spot that would hide the goal fades back to
+/// the line, millimetres: the goalie comes out as the ball comes near, not all at once.
+const GOALIE_FADE_MM: f64 = 150.0;
+
+/// Where the goalie hides as much of the goal mouth from `ball` as it can. On the bisector of
+/// the angle the posts make from the ball, the whole mouth is hidden where a disc of the robot's
+/// radius and the ball's just fills that angle; the goalie goes there when that is no further out
+/// than [`GOALIE_MAX_OUT_MM`] and its defence area allow, and no nearer the ball than
+/// [`GOALIE_BALL_GAP_MM`]. A ball further off moves the spot back towards `on_line` over
+/// [`GOALIE_FADE_MM`] of the distance it would have to come out more; further still, `on_line`.
+/// A ball one of our field players is nearer than any opponent is not faced: the goalie would
+/// only stand in its way; nor one inside our defence area, where opponents may not play it and
+/// the goalie, clearing it or back on its line, is better placed.
+fn narrowing_spot(ctx: &Ctx, goalie_id: u8, ball: Vec2, on_line: Vec2) -> Vec2 {
+    let f = &ctx.cfg.field;
+    let g = &ctx.cfg.robot;
+    let nearest =
+        |bodies: &mut dyn Iterator<Item = &super::Body>| bodies.map(|b| b.pos.dist(ball)).fold(f64::INFINITY, f64::min);
+    let ours_mm = nearest(&mut ctx.ours.iter().filter(|b| b.robot_id != goalie_id));
+    if ours_mm < nearest(&mut ctx.theirs.iter()) || f.in_defence_area(ctx.own_side, ball.point()) {
+        return on_line;
+    }
+    let out = -ctx.own_goal.unit();
+    let half = f.goal_width_mm / 2.0 - g.ball_radius_mm;
+    let u1 = (ctx.own_goal + Vec2::new(0.0, -half) - ball).unit();
+    let u2 = (ctx.own_goal + Vec2::new(0.0, half) - ball).unit();
+    let bisector = (u1 + u2).unit();
+    let sin_half = libm::sqrt(((1.0 - u1.dot(u2)) / 2.0).max(0.0));
+    let along_out = bisector.dot(out);
+    let ball_out_mm = (ball - ctx.own_goal).dot(out);
+    let line_out_mm = (on_line - ctx.own_goal).dot(out);
+    if sin_half < 1e-6 || along_out > -1e-6 || ball_out_mm <= line_out_mm {
+        return on_line;
+    }
+    let block_mm = g.radius_mm + g.ball_radius_mm;
+    let from_ball_mm = (block_mm / sin_half).max(block_mm + GOALIE_BALL_GAP_MM);
+    let cover_out_mm = ball_out_mm + from_ball_mm * along_out;
+    let max_out_mm = GOALIE_MAX_OUT_MM.min(f.defence_depth_mm - g.radius_mm - 20.0);
+    let weight = (1.0 - (cover_out_mm - max_out_mm).max(0.0) / GOALIE_FADE_MM).clamp(0.0, 1.0);
+    let spot_out_mm = cover_out_mm.min(max_out_mm);
+    if weight <= 0.0 || spot_out_mm <= line_out_mm {
+        return on_line;
+    }
+    let spot = ball + bisector * ((ball_out_mm - spot_out_mm) / -along_out);
+    on_line + (spot - on_line) * weight
+}
+
 /// The goalie: on the goal line where the ball would cross it, out to
 /// narrow the angle, and clearing a slow ball in the defence area.
 pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
@@ -347,7 +402,13 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
                 if bisector.x.abs() > 1e-6 { ball.y + bisector.y * (line_x - ball.x) / bisector.x } else { 0.0 }
             }
         };
-        let spot = Vec2::new(line_x, y.clamp(-reach, reach));
+        let on_line = Vec2::new(line_x, y.clamp(-reach, reach));
+        // A ball already on its way is met where it crosses the line; any other is faced from
+        // out in front, where the goalie hides more of the goal.
+        let spot = match crossing {
+            Some(_) if free_rolling && v.dot(-out) > 300.0 => on_line,
+            _ => narrowing_spot(ctx, id, ball, on_line),
+        };
         let mut intent = Intent::go_to(ctx, id, spot, (ball - r.pos).angle(), "guard");
         intent.target = spot;
         // The goalie keeps the distance from the ball in stops like everyone (its way back to
