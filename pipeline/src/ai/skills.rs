@@ -325,10 +325,12 @@ const GOALIE_FADE_MM: f64 = 150.0;
 fn narrowing_spot(ctx: &Ctx, goalie_id: u8, ball: Vec2, on_line: Vec2) -> Vec2 {
     let f = &ctx.cfg.field;
     let g = &ctx.cfg.robot;
-    let nearest =
-        |bodies: &mut dyn Iterator<Item = &super::Body>| bodies.map(|b| b.pos.dist(ball)).fold(f64::INFINITY, f64::min);
-    let ours_mm = nearest(&mut ctx.ours.iter().filter(|b| b.robot_id != goalie_id));
-    if ours_mm < nearest(&mut ctx.theirs.iter()) || f.in_defence_area(ctx.own_side, ball.point()) {
+    let nearest_mm = |bodies: &[super::Body], but: Option<u8>| {
+        bodies.iter().filter(|b| Some(b.robot_id) != but).map(|b| b.pos.dist(ball)).fold(f64::INFINITY, f64::min)
+    };
+    if nearest_mm(&ctx.ours, Some(goalie_id)) < nearest_mm(&ctx.theirs, None)
+        || f.in_defence_area(ctx.own_side, ball.point())
+    {
         return on_line;
     }
     let out = -ctx.own_goal.unit();
@@ -384,6 +386,7 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
         let line_x = ctx.own_goal.x + out.x * (g.radius_mm + 40.0);
         let free_rolling = holder.is_none() && v.norm() > 1000.0;
         let crossing = (v.x.abs() > 1e-6).then(|| (line_x - ball.x) / v.x).filter(|t| *t > 0.0 && *t < 1.5);
+        let on_its_way = free_rolling && v.dot(-out) > 300.0;
         // A robot can only kick the way it faces: where its heading crosses our line.
         let faced = holder.and_then(|h| {
             let dir = Vec2::from_angle(h.heading_rad);
@@ -391,7 +394,7 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
         });
         let y = match (crossing, faced) {
             // A ball already on its way: be where it crosses the line.
-            (Some(t), _) if free_rolling && v.dot(-out) > 300.0 => ball.y + v.y * t,
+            (Some(t), _) if on_its_way => ball.y + v.y * t,
             (_, Some(y)) if y.abs() < f.goal_width_mm / 2.0 + g.radius_mm => y,
             // Otherwise on the bisector of the angle the posts make from the ball.
             _ => {
@@ -405,10 +408,7 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
         let on_line = Vec2::new(line_x, y.clamp(-reach, reach));
         // A ball already on its way is met where it crosses the line; any other is faced from
         // out in front, where the goalie hides more of the goal.
-        let spot = match crossing {
-            Some(_) if free_rolling && v.dot(-out) > 300.0 => on_line,
-            _ => narrowing_spot(ctx, id, ball, on_line),
-        };
+        let spot = if crossing.is_some() && on_its_way { on_line } else { narrowing_spot(ctx, id, ball, on_line) };
         let mut intent = Intent::go_to(ctx, id, spot, (ball - r.pos).angle(), "guard");
         intent.target = spot;
         // The goalie keeps the distance from the ball in stops like everyone (its way back to
