@@ -530,7 +530,7 @@ mod tests {
     }
 
     /// Kept to a half, the path goes the long way round a wall whose short way crosses the
-    /// halfway line; from a start in the other half it is planned as without the half.
+    /// halfway line; from a start in the other half it comes back no deeper than it started.
     #[test]
     fn a_path_kept_to_a_half_stays_in_it() {
         let field = FieldGeometry::division_b();
@@ -555,10 +555,16 @@ mod tests {
             assert!(kept.reached_goal && kept.path.iter().all(|p| p.x_mm <= 0.0), "{:?}", kept.path);
             assert!(scene.path_free(&kept.path));
         }
-        let over = PlanRequest::new(point(400.0, -500.0), goal, &wall);
-        let back = ErrtPlanner::new(field.clone(), config.clone(), 1, 0)
-            .plan(&PlanRequest { keep_to_half: Some(Side::Negative), ..over });
-        assert_eq!(back, ErrtPlanner::new(field.clone(), config.clone(), 1, 0).plan(&over));
+        // From 30 mm over the line the short way is further over: the way back goes no deeper than
+        // its start (and the slack), round the wall's other end.
+        let over = PlanRequest::new(point(30.0, -500.0), goal, &wall);
+        let free = ErrtPlanner::new(field.clone(), config.clone(), 1, 0).plan(&over);
+        assert!(free.path.iter().any(|p| p.x_mm > 50.0), "without the half, the short way: {:?}", free.path);
+        let over = PlanRequest { keep_to_half: Some(Side::Negative), ..over };
+        for seed in 0..8 {
+            let back = ErrtPlanner::new(field.clone(), config.clone(), seed, 0).plan(&over);
+            assert!(back.reached_goal && back.path.iter().all(|p| p.x_mm <= 30.0 + 20.0), "{:?}", back.path);
+        }
     }
 
     /// Around a wall of robots, ERRT's smoothed path is near the visibility-graph optimum and not

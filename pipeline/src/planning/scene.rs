@@ -9,6 +9,9 @@ const GOAL_WALL_MM: f64 = 20.0;
 const ESCAPE_MM: f64 = 1.0;
 /// How much wider a capsule's box is taken when it rules a point out, millimetres.
 const BOX_SLACK_MM: f64 = 1e-3;
+/// How much deeper into the other half than its start a path from over the halfway line may go,
+/// millimetres: room to step round what is beside it on the way back.
+const OVER_THE_LINE_SLACK_MM: f64 = 20.0;
 
 /// A moving obstacle swept over the horizon and grown by the clearance: every point within
 /// `radius_mm` of the segment `a`–`b` is blocked.
@@ -152,15 +155,17 @@ impl Scene {
                 self.rects.push(area.grown(robot + config.margin_mm));
             }
         }
-        // A start over the line already plans as if free to: the nearest way back could cross
-        // what else there is to avoid (the ball in a stop), and the goal is in the half anyway.
-        if let Some(own) = req.keep_to_half
-            && req.start.x_mm * own.sign() >= 0.0
-        {
+        if let Some(own) = req.keep_to_half {
             // The other half, out to the walls: the centre may reach the halfway line, no further.
+            // A start already over it (pushed there) may come back but go no deeper: planned as free
+            // of the half, the way round an obstacle led through the other half for seconds.
+            let over_mm = -req.start.x_mm * own.sign();
+            let from_mm = if over_mm > 0.0 { over_mm + OVER_THE_LINE_SLACK_MM } else { 0.0 };
             let far_mm = self.bounds.max_x_mm + 1.0;
             let half_w = self.bounds.max_y_mm + 1.0;
-            self.rects.push(side_rect(own.opposite(), 0.0, far_mm, half_w));
+            if from_mm < far_mm {
+                self.rects.push(side_rect(own.opposite(), from_mm, far_mm, half_w));
+            }
         }
     }
 
