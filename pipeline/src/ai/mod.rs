@@ -777,6 +777,22 @@ mod tests {
         let handler = out.intents.iter().find(|i| i.robot_id == 1).unwrap();
         assert_eq!(handler.action, "hold_off", "{handler:?}");
         assert!(handler.avoid_ball_mm > 0.0);
+
+        // Caught between the area's front and the ball an opponent holds (pushed there), it holds
+        // off beside the ball, clear of the area, not behind itself deeper in.
+        let ball = Vec2::new(3330.0, 300.0);
+        let mut w = world((ball.x, ball.y));
+        let r = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 1).unwrap();
+        (r.x_mm, r.y_mm, r.heading_rad) = (ball.x + 112.0, 300.0, std::f64::consts::PI);
+        let r = w.robots.iter_mut().find(|r| r.team == Team::Yellow && r.robot_id == 1).unwrap();
+        (r.x_mm, r.y_mm, r.heading_rad) = (ball.x - 94.0, 300.0, 0.0);
+        let out = ai.tick(&w);
+        let handler = out.intents.iter().find(|i| i.robot_id == 1).unwrap();
+        assert_eq!(handler.action, "hold_off", "{handler:?}");
+        let cfg = AiConfig::new(Team::Blue, Side::Negative, FieldGeometry::division_b());
+        let clear = cfg.robot.radius_mm + AREA_KEEP_OUT_MM;
+        assert!(!f.near_defence_area(Side::Positive, handler.target.point(), clear - 1.0), "{handler:?}");
+        assert!(handler.target.dist(ball) > 300.0 && handler.target.x < 3500.0, "{handler:?}");
     }
 
     /// In a stop the goalie keeps the distance from the ball too (at half time it crosses the

@@ -173,7 +173,17 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     if !fouls {
         return intent;
     }
-    let spot = ball + (me.pos - ball).unit() * (reach + 300.0);
+    // Straight back from the ball, unless that is in the area (a robot caught between the ball
+    // and the area, often pushed there): then the nearest spot round the ball clear of the areas,
+    // not the legal point nearest the spot behind, which may lie across the ball.
+    let away = (me.pos - ball).unit();
+    let around =
+        |k: usize| ball + away.rotate(k as f64 * std::f64::consts::TAU / HOLD_OFF_SPOTS as f64) * (reach + 300.0);
+    let spot = (0..HOLD_OFF_SPOTS)
+        .map(around)
+        .filter(|q| ctx.legal_spot(*q).dist(*q) < 1.0)
+        .min_by(|a, b| a.dist(me.pos).total_cmp(&b.dist(me.pos)))
+        .unwrap_or_else(|| around(0));
     let mut held = Intent::go_to(ctx, intent.robot_id, spot, (ball - spot).angle(), "hold_off");
     held.avoid_ball_mm = held.avoid_ball_mm.max(g.radius_mm + 60.0);
     held
@@ -182,6 +192,8 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
 /// How far beyond the robot's radius a touch is kept from the defence areas, millimetres: what
 /// vision's lag, a ball pushed on and a robot braking late take it further in.
 const FOUL_MARGIN_MM: f64 = 30.0;
+/// Spots round the ball a robot holding off may take.
+const HOLD_OFF_SPOTS: usize = 16;
 
 /// The estimated chance that we get to the ball first.
 fn ball_chance(ctx: &Ctx, handler: Option<u8>) -> f64 {
