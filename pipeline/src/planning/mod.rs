@@ -81,7 +81,7 @@ pub struct PlanRequest<'a> {
     /// Defence areas to avoid.
     pub defence_areas: DefenceAreas,
     /// The half the robot's centre must stay in (before a kick-off), or `None` for the whole field.
-    /// Kept only from a start inside that half.
+    /// From a start over the line the path may come back, but goes no more than 20 mm deeper.
     pub keep_to_half: Option<Side>,
 }
 
