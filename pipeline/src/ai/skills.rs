@@ -334,9 +334,7 @@ fn narrowing_spot(ctx: &Ctx, goalie_id: u8, ball: Vec2, on_line: Vec2) -> Vec2 {
         return on_line;
     }
     let out = -ctx.own_goal.unit();
-    let half = f.goal_width_mm / 2.0 - g.ball_radius_mm;
-    let u1 = (ctx.own_goal + Vec2::new(0.0, -half) - ball).unit();
-    let u2 = (ctx.own_goal + Vec2::new(0.0, half) - ball).unit();
+    let (u1, u2) = post_rays(ctx.own_goal, ball, f.goal_width_mm / 2.0 - g.ball_radius_mm);
     let bisector = (u1 + u2).unit();
     let sin_half = libm::sqrt(((1.0 - u1.dot(u2)) / 2.0).max(0.0));
     let along_out = bisector.dot(out);
@@ -356,6 +354,12 @@ fn narrowing_spot(ctx: &Ctx, goalie_id: u8, ball: Vec2, on_line: Vec2) -> Vec2 {
     }
     let spot = ball + bisector * ((ball_out_mm - spot_out_mm) / -along_out);
     on_line + (spot - on_line) * weight
+}
+
+/// The unit rays from `ball` to the two posts of the goal centred on `goal`, taken
+/// `half_width_mm` either side of its centre.
+fn post_rays(goal: Vec2, ball: Vec2, half_width_mm: f64) -> (Vec2, Vec2) {
+    ((goal + Vec2::new(0.0, -half_width_mm) - ball).unit(), (goal + Vec2::new(0.0, half_width_mm) - ball).unit())
 }
 
 /// The goalie: on the goal line where the ball would cross it, out to
@@ -398,9 +402,7 @@ pub fn goalie(ctx: &Ctx, id: u8) -> Intent {
             (_, Some(y)) if y.abs() < f.goal_width_mm / 2.0 + g.radius_mm => y,
             // Otherwise on the bisector of the angle the posts make from the ball.
             _ => {
-                let half = f.goal_width_mm / 2.0;
-                let u1 = (ctx.own_goal + Vec2::new(0.0, -half) - ball).unit();
-                let u2 = (ctx.own_goal + Vec2::new(0.0, half) - ball).unit();
+                let (u1, u2) = post_rays(ctx.own_goal, ball, f.goal_width_mm / 2.0);
                 let bisector = (u1 + u2).unit();
                 if bisector.x.abs() > 1e-6 { ball.y + bisector.y * (line_x - ball.x) / bisector.x } else { 0.0 }
             }
