@@ -430,6 +430,10 @@ enum EvalCommand {
         /// Shift each camera's detections by this much in a seeded direction (a calibration residual), mm.
         #[arg(long, default_value_t = 0.0)]
         camera_offset_mm: f64,
+        /// A TOML file of pipeline settings laid over the defaults, as `sim match --config` takes (its
+        /// `[world]` part, e.g. `[world.tracking]` `robot_quiet_accel_sigma_mm_per_s2 = 50.0`).
+        #[arg(long, value_name = "FILE.toml")]
+        config: Option<PathBuf>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -950,10 +954,23 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// An error and its causes, each cause once: the library errors already say their cause in their
+/// own message, which `{:#}` would print a second time.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text = format!("{text}: {cause}");
+        }
+    }
+    text
 }
 
 /// `wingers … | head` closes our stdout early; printing then fails, which `println!` turns into a
@@ -1648,12 +1665,13 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
             }
         }
-        Command::Eval(EvalCommand::Tracking { preset, seconds, seeds, camera_offset_mm, json }) => {
+        Command::Eval(EvalCommand::Tracking { preset, seconds, seeds, camera_offset_mm, config, json }) => {
             let preset = recorder::sim::Preset::load(&preset)?;
             if !camera_offset_mm.is_finite() || camera_offset_mm < 0.0 {
                 bail!("--camera-offset-mm must be a non-negative number of millimetres");
             }
-            let options = recorder::sim::eval_tracking::TrackingEvalOptions { seconds, seeds, camera_offset_mm };
+            let options =
+                recorder::sim::eval_tracking::TrackingEvalOptions { seconds, seeds, camera_offset_mm, config };
             let bar = progress(1000, "tracking");
             let f = recorder::sim::eval_tracking::tracking(&preset, &options, &mut |share| {
                 bar.set_position((share * 1000.0) as u64)
@@ -1666,6 +1684,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     "tracking over {} x {:.0} s of simulated match ({} preset, detection-level vision, cameras offset {:.1} mm), {} ticks:",
                     f.seeds, f.seconds, f.preset, f.camera_offset_mm, f.ticks
                 );
+                if let Some(config) = &f.config {
+                    println!("  with the settings of {config} laid over the defaults");
+                }
                 println!("  {:28} {:>10} {:>12} {:>10} {:>10}", "", "robot mm", "robot mm/s", "head deg", "ball mm");
                 let rows = [
                     ("raw, at capture", &f.raw_at_capture),
@@ -1923,6 +1944,20 @@ mod tests {
         assert_eq!(parse_time("3"), Ok(TimeNs::from_secs(3)));
         assert!(parse_time("soon").unwrap_err().contains("like 2s"));
         assert!(parse_time("-1s").is_err());
+    }
+
+    /// A library error that names its cause is printed with the cause once; a context over it adds it.
+    #[test]
+    fn an_error_says_its_cause_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = anyhow::Error::from(recorder::RecorderError::Io {
+            path: "a.toml".into(),
+            action: "read".into(),
+            source: io,
+        });
+        assert_eq!(error_text(&e), "a.toml: cannot read: no such file");
+        let e = anyhow::anyhow!("no such file").context("cannot load the preset");
+        assert_eq!(error_text(&e), "cannot load the preset: no such file");
     }
 
     #[test]

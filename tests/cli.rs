@@ -252,6 +252,32 @@ fn eval_calibration_finds_the_knocked_cameras() {
     }
 }
 
+/// `eval tracking --config` lays filter settings over the defaults: a noisier filter gives other
+/// figures and says which file it took; a setting that does not exist is refused, naming it.
+#[test]
+fn eval_tracking_takes_filter_settings_from_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |config: Option<&Path>| -> serde_json::Value {
+        let mut args = vec!["eval", "tracking", "--seeds", "1", "--seconds", "3", "--json"];
+        if let Some(c) = config {
+            args.extend(["--config", c.to_str().unwrap()]);
+        }
+        serde_json::from_str(&ok(&args)).unwrap()
+    };
+    let noisy = dir.path().join("noisy.toml");
+    std::fs::write(&noisy, "[world.tracking]\nrobot_position_sigma_mm = 4.0\n").unwrap();
+    let plain = run(None);
+    let changed = run(Some(&noisy));
+    assert!(plain.get("config").is_none());
+    assert_eq!(changed["config"], noisy.display().to_string());
+    let ratio = |v: &serde_json::Value| v["position_ratio"].as_f64().unwrap();
+    assert_ne!(ratio(&plain), ratio(&changed));
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[world.tracking]\nrobot_sigma = 4.0\n").unwrap();
+    let err = fails(&["eval", "tracking", "--seeds", "1", "--seconds", "1", "--config", bad.to_str().unwrap()]);
+    assert!(err.contains("world.tracking.robot_sigma: no such setting"), "{err}");
+}
+
 #[test]
 fn bench_planner_reports_both_planners_as_json() {
     let out: serde_json::Value =

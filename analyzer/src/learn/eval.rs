@@ -88,20 +88,45 @@ pub struct StyleComparison {
     pub goal_difference: PairedTest,
     /// Wins (1 a win, 0 otherwise), learned minus baseline, paired by seed.
     pub wins: PairedTest,
+    /// Each match's seed and goal difference on either side, so that runs over the same seeds (two
+    /// policies against the same baseline) can be paired with each other afterwards.
+    pub per_seed: Vec<SeedResult>,
 }
 
-/// The comparison of `learned` with `baseline`, played on the same seeds in the same order.
-pub fn compare(opponent: OpponentStyle, learned: &[MatchResult], baseline: &[MatchResult]) -> StyleComparison {
-    let gd =
-        |rs: &[MatchResult]| rs.iter().map(|r| f64::from(r.goals_for) - f64::from(r.goals_against)).collect::<Vec<_>>();
+/// One seed's goal difference on either side of a comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct SeedResult {
+    /// The match seed.
+    pub seed: u64,
+    /// Our goals minus theirs, learned side.
+    pub learned: i64,
+    /// The same, baseline.
+    pub baseline: i64,
+}
+
+/// The comparison of `learned` with `baseline`, played on `seeds` in that order.
+pub fn compare(
+    opponent: OpponentStyle,
+    seeds: &[u64],
+    learned: &[MatchResult],
+    baseline: &[MatchResult],
+) -> StyleComparison {
+    let gd_of = |r: &MatchResult| i64::from(r.goals_for) - i64::from(r.goals_against);
+    let gd = |rs: &[MatchResult]| rs.iter().map(|r| gd_of(r) as f64).collect::<Vec<_>>();
     let won =
         |rs: &[MatchResult]| rs.iter().map(|r| f64::from(u8::from(r.goals_for > r.goals_against))).collect::<Vec<_>>();
+    let per_seed = seeds
+        .iter()
+        .zip(learned.iter().zip(baseline))
+        .map(|(&seed, (l, b))| SeedResult { seed, learned: gd_of(l), baseline: gd_of(b) })
+        .collect();
     StyleComparison {
         opponent: format!("{opponent:?}").to_lowercase(),
         learned: summarise(learned),
         baseline: summarise(baseline),
         goal_difference: paired_t_test(&gd(learned), &gd(baseline)),
         wins: paired_t_test(&won(learned), &won(baseline)),
+        per_seed,
     }
 }
 
@@ -206,7 +231,12 @@ pub fn evaluate(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<StyleComparison>, AnalyzerError> {
     let results = play_grid(grid, &[learned.clone(), baseline.clone()], progress)?;
-    Ok(grid.styles.iter().enumerate().map(|(s, style)| compare(*style, &results[0][s], &results[1][s])).collect())
+    Ok(grid
+        .styles
+        .iter()
+        .enumerate()
+        .map(|(s, style)| compare(*style, &grid.seeds, &results[0][s], &results[1][s]))
+        .collect())
 }
 
 /// The learning curve: for each count in `points`, a policy fitted on the first that many training logs
@@ -310,6 +340,20 @@ impl std::fmt::Display for StyleComparison {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each seed's goal difference is kept on both sides, in the order played, beside the paired test.
+    #[test]
+    fn a_comparison_keeps_each_seed() {
+        let result = |goals_for, goals_against| MatchResult { goals_for, goals_against, ..MatchResult::default() };
+        let learned = [result(2, 0), result(1, 1), result(0, 3)];
+        let baseline = [result(1, 0), result(1, 2), result(0, 3)];
+        let c = compare(OpponentStyle::Balanced, &[7, 8, 9], &learned, &baseline);
+        let seeds: Vec<(u64, i64, i64)> = c.per_seed.iter().map(|s| (s.seed, s.learned, s.baseline)).collect();
+        assert_eq!(seeds, vec![(7, 2, 1), (8, 0, -1), (9, -3, -3)]);
+        assert!((c.goal_difference.mean_difference - 2.0 / 3.0).abs() < 1e-12);
+        let json = serde_json::to_value(&c).unwrap();
+        assert_eq!(json["per_seed"][1]["baseline"], -1);
+    }
 
     /// The curve is an SVG with one legend entry per style.
     #[test]

@@ -20,6 +20,9 @@ pub struct TrackingEvalOptions {
     pub seeds: u64,
     /// Each camera's detections are shifted by this much in a seeded direction (a calibration residual).
     pub camera_offset_mm: f64,
+    /// A TOML file of pipeline settings laid over the defaults (`[world.tracking]` and the rest of
+    /// `[world]` are what this evaluation uses), so filter settings can be tried without a rebuild.
+    pub config: Option<std::path::PathBuf>,
 }
 
 /// Errors of one estimate kind against the truth.
@@ -89,6 +92,9 @@ pub struct TrackingFigures {
     pub seconds: f64,
     /// Camera offset applied, millimetres.
     pub camera_offset_mm: f64,
+    /// The settings file laid over the defaults, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub config: Option<String>,
     /// Ticks evaluated.
     pub ticks: u64,
     /// Raw detections at their capture time.
@@ -217,10 +223,16 @@ pub fn tracking(
             reason: "--seeds and --seconds must be positive".into(),
         });
     }
+    let mut wc = world_config(preset);
+    if let Some(path) = &options.config {
+        let mut base = crate::play::pipeline_config(preset, Team::Blue, 0);
+        base.world = wc;
+        wc = crate::play::overlay_config(&base, path)?.world;
+    }
     let mut acc = Acc::default();
     let mut counters = pipeline::tracking::TrackingCounters::default();
     for seed in 0..options.seeds {
-        let c = run_seed(preset, options, seed, &mut acc, &mut |share| {
+        let c = run_seed(preset, &wc, options, seed, &mut acc, &mut |share| {
             progress((seed as f64 + share) / options.seeds as f64)
         });
         add_counters(&mut counters, &c);
@@ -233,6 +245,7 @@ pub fn tracking(
         seeds: options.seeds,
         seconds: options.seconds,
         camera_offset_mm: options.camera_offset_mm,
+        config: options.config.as_ref().map(|p| p.display().to_string()),
         ticks: acc.ticks,
         raw_at_capture: acc.raw_capture.figures(false),
         filter_at_capture: acc.filter_capture.figures(true),
@@ -359,6 +372,7 @@ struct Flags {
 
 fn run_seed(
     preset: &Preset,
+    wc: &WorldConfig,
     options: &TrackingEvalOptions,
     seed: u64,
     acc: &mut Acc,
@@ -367,10 +381,9 @@ fn run_seed(
     let mut config = SimConfig::new(preset.clone(), seed);
     config.truth_per_frame = true;
     let mut sim = Simulation::new(config);
-    let wc = world_config(preset);
     let mut world = WorldModel::new(wc.clone());
     // The same world told nothing of the commands, for the comparison.
-    let mut blind = WorldModel::new(wc);
+    let mut blind = WorldModel::new(wc.clone());
     let mut rng = SeededRng::new(seed, 0x0FF5);
     let offsets: BTreeMap<u8, (f64, f64)> = preset
         .cameras
