@@ -574,17 +574,47 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
     reader.warnings().iter().map(ToString::to_string).collect()
 }
 
-/// Runs vision on the camera frames of each batch from `read` and passes the batch on to `out`.
+/// Runs vision on the camera frames of each batch from `read` and passes the batch on to `out`. A
+/// batch's frames are shared out among a few threads: each frame's detections depend on it alone and
+/// land in its own slot, so the thread count changes nothing but the speed. The threads last one
+/// batch (a pool's idle workers would spin on the cores the reader and the pipeline need).
 fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: std::sync::mpsc::SyncSender<Vec<Fed>>) {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(VISION_THREADS);
     for mut batch in read {
-        for (entry, seen) in &mut batch {
-            if let Ok(Item::Entry(LogEntry { message: Message::CameraFrame(frame), .. })) = entry {
-                *seen = Some(vision.process(frame));
+        let mut frames: Vec<&mut Fed> = batch.iter_mut().filter(|(entry, _)| frame_of(entry).is_some()).collect();
+        let per_thread = frames.len().div_ceil(threads).max(1);
+        std::thread::scope(|scope| {
+            let mut shares = frames.chunks_mut(per_thread);
+            let here = shares.next();
+            for share in shares {
+                scope.spawn(move || see(vision, share));
             }
-        }
+            if let Some(share) = here {
+                see(vision, share);
+            }
+        });
         // A closed channel means the check stopped early.
         if out.send(batch).is_err() {
             return;
+        }
+    }
+}
+
+/// Threads vision runs on at most in a check.
+const VISION_THREADS: usize = 4;
+
+fn frame_of(entry: &Result<Item, RecorderError>) -> Option<&pipeline::CameraFrame> {
+    match entry {
+        Ok(Item::Entry(LogEntry { message: Message::CameraFrame(frame), .. })) => Some(frame),
+        _ => None,
+    }
+}
+
+/// Vision on each frame of `share`, its detections put beside it.
+fn see(vision: &Vision, share: &mut [&mut Fed]) {
+    for (entry, seen) in share.iter_mut().map(|fed| &mut **fed) {
+        if let Some(frame) = frame_of(entry) {
+            *seen = Some(vision.process(frame));
         }
     }
 }
