@@ -603,6 +603,7 @@ fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: st
 /// Threads vision runs on at most in a check.
 const VISION_THREADS: usize = 4;
 
+/// The camera frame an entry read from the log holds, if it holds one.
 fn frame_of(entry: &Result<Item, RecorderError>) -> Option<&pipeline::CameraFrame> {
     match entry {
         Ok(Item::Entry(LogEntry { message: Message::CameraFrame(frame), .. })) => Some(frame),
