@@ -1858,9 +1858,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if runs == 0 {
                 bail!("--runs 0: give at least one run");
             }
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
             let mut results = Vec::new();
             for log in &logs {
                 let mut speeds = Vec::new();
+                let mut cpus = Vec::new();
                 let mut last = None;
                 for _ in 0..runs {
                     let report = analyzer::check_log(log, &analyzer::CheckOptions::default(), &|_| {})
@@ -1869,20 +1871,39 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         bail!("{}: skipped by check, {reason}; bench a log that check re-runs", log.display());
                     }
                     speeds.push(report.speed());
+                    cpus.push(report.cpu);
                     last = Some(report);
                 }
                 let report = last.expect("at least one run");
-                speeds.sort_by(f64::total_cmp);
-                let mid = speeds.len() / 2;
-                let median = if speeds.len() % 2 == 0 { (speeds[mid - 1] + speeds[mid]) / 2.0 } else { speeds[mid] };
+                let median_of = |mut values: Vec<f64>| {
+                    values.sort_by(f64::total_cmp);
+                    let mid = values.len() / 2;
+                    if values.len().is_multiple_of(2) { (values[mid - 1] + values[mid]) / 2.0 } else { values[mid] }
+                };
+                let median = median_of(speeds.clone());
+                let (min, max) = speeds.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+                // Each stage's median over the runs: a run slowed by other work on the host inflates them all.
+                let cpu = analyzer::StageCpu {
+                    setup_s: median_of(cpus.iter().map(|c| c.setup_s).collect()),
+                    read_s: median_of(cpus.iter().map(|c| c.read_s).collect()),
+                    vision_s: median_of(cpus.iter().map(|c| c.vision_s).collect()),
+                    pipeline_s: median_of(cpus.iter().map(|c| c.pipeline_s).collect()),
+                    compare_s: median_of(cpus.iter().map(|c| c.compare_s).collect()),
+                };
+                let ceiling = cpu.ceiling(report.match_s, cores);
+                let without_pipeline = analyzer::StageCpu { pipeline_s: 0.0, ..cpu }.ceiling(report.match_s, cores);
                 results.push(serde_json::json!({
                     "log": log.display().to_string(),
                     "match_s": report.match_s,
                     "identical": report.identical(),
                     "runs": runs,
                     "speed_median": median,
-                    "speed_min": speeds[0],
-                    "speed_max": speeds[speeds.len() - 1],
+                    "speed_min": min,
+                    "speed_max": max,
+                    "cpu_median_s": cpu,
+                    "cores": cores,
+                    "ceiling": ceiling,
+                    "ceiling_without_pipeline": without_pipeline,
                 }));
                 if !json {
                     println!(
@@ -1892,9 +1913,21 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         if report.identical() { "identical" } else { "DIFFERS" },
                         runs,
                         median,
-                        speeds[0],
-                        speeds[speeds.len() - 1]
+                        min,
+                        max
                     );
+                    if let (Some(ceiling), Some(without)) = (ceiling, without_pipeline) {
+                        let ms = |s: f64| s * 1e3;
+                        println!(
+                            "  CPU per run (medians): setup {:.0} ms, read {:.0} ms, vision {:.0} ms, pipeline {:.0} ms, compare {:.0} ms; \
+                             on {cores} cores at most {ceiling:.0} match s per wall s, {without:.0} with a pipeline that took no time",
+                            ms(cpu.setup_s),
+                            ms(cpu.read_s),
+                            ms(cpu.vision_s),
+                            ms(cpu.pipeline_s),
+                            ms(cpu.compare_s),
+                        );
+                    }
                 }
             }
             if json {

@@ -308,6 +308,16 @@ fn a_fresh_match_checks_identical_and_blessing_it_changes_nothing() {
     let blessed = ok(&["check", "--bless", log_arg]);
     assert!(blessed.contains("no message changed"), "{blessed}");
     assert!(ok(&["check", log_arg]).contains("identical"));
+    // The bench of it says what each stage cost and how fast these cores could go with that.
+    let bench: serde_json::Value =
+        serde_json::from_str(&ok(&["bench", "check", log_arg, "--runs", "1", "--json"])).unwrap();
+    let b = &bench[0];
+    assert_eq!(b["identical"], true, "{b}");
+    assert!(b["cpu_median_s"]["pipeline_s"].as_f64().unwrap() > 0.0, "{b}");
+    assert!(b["ceiling"].as_f64().unwrap() > 0.0 && b["ceiling_without_pipeline"].as_f64().is_some(), "{b}");
+    let text = ok(&["bench", "check", log_arg, "--runs", "1"]);
+    assert!(text.contains("CPU per run") && text.contains("with a pipeline that took no time"), "{text}");
+    assert!(fails(&["bench", "check", log_arg, "--runs", "0"]).contains("--runs"));
 }
 
 /// A training match that explores the splits checks identical (the exploring policy goes into the log's

@@ -75,6 +75,8 @@ pub struct CheckReport {
     pub match_s: f64,
     /// Wall time the check took, seconds.
     pub wall_s: f64,
+    /// CPU time each stage took, seconds: what bounds the speed on a machine with few cores.
+    pub cpu: StageCpu,
     /// The log the new outputs were written to.
     pub written: Option<String>,
     /// Damage the reader found and read past (the messages lost with it show up as missing).
@@ -98,6 +100,75 @@ impl CheckReport {
     /// Match seconds checked per wall second.
     pub fn speed(&self) -> f64 {
         if self.wall_s > 0.0 { self.match_s / self.wall_s } else { 0.0 }
+    }
+}
+
+/// CPU time each stage of a check took, seconds (each thread's own, from the kernel; zeros where the
+/// system does not give it). The stages run on threads of their own, so on `n` cores a check can go no
+/// faster than the match time over the larger of its busiest stage and the total shared out on `n`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct StageCpu {
+    /// Opening the log and building the pipeline from its metadata (for frames, the colour tables), before the rest.
+    pub setup_s: f64,
+    /// Reading the log: chunks loaded and decompressed, inputs decoded.
+    pub read_s: f64,
+    /// Vision on camera frames (zero for a detection-level log).
+    pub vision_s: f64,
+    /// The pipeline fed the inputs, its outputs handed on.
+    pub pipeline_s: f64,
+    /// Outputs encoded and compared with the recorded ones.
+    pub compare_s: f64,
+}
+
+impl StageCpu {
+    /// The whole check's CPU time, seconds.
+    pub fn total_s(&self) -> f64 {
+        self.setup_s + self.read_s + self.vision_s + self.pipeline_s + self.compare_s
+    }
+
+    /// The fastest a check of `match_s` of match with these stages could run on `cores` cores, match
+    /// seconds per wall second; none without the figures.
+    pub fn ceiling(&self, match_s: f64, cores: usize) -> Option<f64> {
+        let busiest = [self.read_s, self.vision_s, self.pipeline_s, self.compare_s].into_iter().fold(0.0, f64::max);
+        let floor_s = self.setup_s + busiest.max((self.total_s() - self.setup_s) / cores.max(1) as f64);
+        (floor_s > 0.0).then(|| match_s / floor_s)
+    }
+}
+
+/// This thread's CPU time so far, nanoseconds: the first figure of Linux's `/proc/thread-self/schedstat`;
+/// zero where there is none.
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|text| text.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// Adds the CPU time this thread took since `start_ns` (from [`thread_cpu_ns`]) to `total`.
+fn add_cpu_since(start_ns: u64, total: &std::sync::atomic::AtomicU64) {
+    total.fetch_add(thread_cpu_ns().saturating_sub(start_ns), std::sync::atomic::Ordering::Relaxed);
+}
+
+/// CPU nanoseconds of each stage, added up from the threads that run it.
+#[derive(Default)]
+struct StageClocks {
+    setup: std::sync::atomic::AtomicU64,
+    read: std::sync::atomic::AtomicU64,
+    vision: std::sync::atomic::AtomicU64,
+    pipeline: std::sync::atomic::AtomicU64,
+    compare: std::sync::atomic::AtomicU64,
+}
+
+impl StageClocks {
+    fn seconds(&self) -> StageCpu {
+        let s = |c: &std::sync::atomic::AtomicU64| c.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9;
+        StageCpu {
+            setup_s: s(&self.setup),
+            read_s: s(&self.read),
+            vision_s: s(&self.vision),
+            pipeline_s: s(&self.pipeline),
+            compare_s: s(&self.compare),
+        }
     }
 }
 
@@ -295,6 +366,7 @@ pub fn check_log(
     progress: &(dyn Fn(i64) + Sync),
 ) -> Result<CheckReport, AnalyzerError> {
     let wall = std::time::Instant::now();
+    let setup_start = thread_cpu_ns();
     let name = path.display().to_string();
     let reader = match LogReader::open(path, ReadOptions::default()) {
         Err(RecorderError::FormatVersion { found, supported, .. }) => {
@@ -342,13 +414,26 @@ pub fn check_log(
     // order the pipeline meets them, a batch of input at a time.
     let (events_out, events_in) = std::sync::mpsc::sync_channel::<Vec<Event>>(4);
     let tolerances = &options.tolerances;
+    let clocks = StageClocks::default();
+    add_cpu_since(setup_start, &clocks.setup);
+    let clocks = &clocks;
     let (warnings, pairing) = std::thread::scope(|scope| -> Result<(Vec<String>, Pairing), AnalyzerError> {
-        let ahead = scope.spawn(move || read_ahead(reader, keep_truth, batches));
-        let compare = scope.spawn(move || compare_all(tolerances, events_in));
+        let ahead = scope.spawn(move || {
+            let start = thread_cpu_ns();
+            let warnings = read_ahead(reader, keep_truth, batches);
+            add_cpu_since(start, &clocks.read);
+            warnings
+        });
+        let compare = scope.spawn(move || {
+            let start = thread_cpu_ns();
+            let pairing = compare_all(tolerances, events_in);
+            add_cpu_since(start, &clocks.compare);
+            pairing
+        });
         let receive = match vision {
             Some(vision) => {
                 let (seen, receive) = std::sync::mpsc::sync_channel(4);
-                scope.spawn(move || see_ahead(&vision, read, seen));
+                scope.spawn(move || see_ahead(&vision, read, seen, &clocks.vision));
                 receive
             }
             None => read,
@@ -451,7 +536,9 @@ pub fn check_log(
             }
             Ok(())
         };
+        let start = thread_cpu_ns();
         let fed = feed();
+        add_cpu_since(start, &clocks.pipeline);
         // What was made before an error still goes to the comparison: an error it finds there came first.
         if !events.is_empty() {
             let _ = events_out.send(events);
@@ -463,6 +550,7 @@ pub fn check_log(
         Ok((ahead.join().unwrap_or_default(), pairing))
     })?;
     report.warnings = warnings;
+    report.cpu = clocks.seconds();
     if let Some(w) = writer {
         w.finish()?;
         report.written = options.write.as_ref().map(|p| p.display().to_string());
@@ -578,7 +666,14 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
 /// batch's frames are shared out among a few threads: each frame's detections depend on it alone and
 /// land in its own slot, so the thread count changes nothing but the speed. The threads last one
 /// batch (a pool's idle workers would spin on the cores the reader and the pipeline need).
-fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: std::sync::mpsc::SyncSender<Vec<Fed>>) {
+/// Each thread's CPU time is added to `cpu`.
+fn see_ahead(
+    vision: &Vision,
+    read: std::sync::mpsc::Receiver<Vec<Fed>>,
+    out: std::sync::mpsc::SyncSender<Vec<Fed>>,
+    cpu: &std::sync::atomic::AtomicU64,
+) {
+    let start = thread_cpu_ns();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(VISION_THREADS);
     for mut batch in read {
         let mut frames: Vec<&mut Fed> = batch.iter_mut().filter(|(entry, _)| frame_of(entry).is_some()).collect();
@@ -587,7 +682,10 @@ fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: st
             let mut shares = frames.chunks_mut(per_thread);
             let here = shares.next();
             for share in shares {
-                scope.spawn(move || see(vision, share));
+                scope.spawn(move || {
+                    see(vision, share);
+                    add_cpu_since(0, cpu);
+                });
             }
             if let Some(share) = here {
                 see(vision, share);
@@ -595,9 +693,10 @@ fn see_ahead(vision: &Vision, read: std::sync::mpsc::Receiver<Vec<Fed>>, out: st
         });
         // A closed channel means the check stopped early.
         if out.send(batch).is_err() {
-            return;
+            break;
         }
     }
+    add_cpu_since(start, cpu);
 }
 
 /// Threads vision runs on at most in a check.
@@ -628,4 +727,22 @@ pub fn check_logs(
 ) -> Vec<Result<CheckReport, AnalyzerError>> {
     use rayon::prelude::*;
     paths.par_iter().map(|p| check_log(p, options, progress)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StageCpu;
+
+    #[test]
+    fn the_ceiling_is_the_busiest_stage_or_the_work_shared_out_after_the_setup() {
+        let cpu = StageCpu { setup_s: 0.5, read_s: 1.0, vision_s: 0.0, pipeline_s: 3.0, compare_s: 1.0 };
+        // One core does everything in turn; two cannot beat the pipeline's 3 s; four neither.
+        assert_eq!(cpu.ceiling(11.0, 1), Some(2.0));
+        assert_eq!(cpu.ceiling(7.0, 2), Some(2.0));
+        assert_eq!(cpu.ceiling(7.0, 4), Some(2.0));
+        // Work spread evenly: the cores share it.
+        let even = StageCpu { setup_s: 0.0, read_s: 1.0, vision_s: 1.0, pipeline_s: 1.0, compare_s: 1.0 };
+        assert_eq!(even.ceiling(4.0, 2), Some(2.0));
+        assert_eq!(StageCpu::default().ceiling(4.0, 2), None);
+    }
 }

@@ -100,6 +100,10 @@ fn unchanged_golden_logs_pass_and_foreign_ones_are_skipped_in_input_order() {
     assert!(small.compared > 1000 && small.inputs > 1000, "{small}");
     assert!(small.topics.iter().any(|t| t.topic == "/ai/commands" && t.compared > 300), "{small}");
     assert!(small.to_string().contains("identical"));
+    // Each stage's thread has its CPU time taken (Linux gives every thread its own clock).
+    let cpu = small.cpu;
+    assert!(cpu.read_s > 0.0 && cpu.pipeline_s > 0.0 && cpu.compare_s > 0.0 && cpu.vision_s == 0.0, "{cpu:?}");
+    assert!(cpu.ceiling(small.match_s, 2).is_some_and(|c| c.is_finite() && c > 0.0), "{cpu:?}");
 }
 
 #[test]
