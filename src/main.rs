@@ -1875,21 +1875,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     last = Some(report);
                 }
                 let report = last.expect("at least one run");
-                let median_of = |mut values: Vec<f64>| {
-                    values.sort_by(f64::total_cmp);
-                    let mid = values.len() / 2;
-                    if values.len().is_multiple_of(2) { (values[mid - 1] + values[mid]) / 2.0 } else { values[mid] }
-                };
-                let median = median_of(speeds.clone());
-                let (min, max) = speeds.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
-                // Each stage's median over the runs: a run slowed by other work on the host inflates them all.
-                let cpu = analyzer::StageCpu {
-                    setup_s: median_of(cpus.iter().map(|c| c.setup_s).collect()),
-                    read_s: median_of(cpus.iter().map(|c| c.read_s).collect()),
-                    vision_s: median_of(cpus.iter().map(|c| c.vision_s).collect()),
-                    pipeline_s: median_of(cpus.iter().map(|c| c.pipeline_s).collect()),
-                    compare_s: median_of(cpus.iter().map(|c| c.compare_s).collect()),
-                };
+                speeds.sort_by(f64::total_cmp);
+                let (min, max) = (speeds[0], speeds[speeds.len() - 1]);
+                let median = analyzer::median(speeds);
+                let cpu = analyzer::StageCpu::median(&cpus);
                 let ceiling = cpu.ceiling(report.match_s, cores);
                 let without_pipeline = analyzer::StageCpu { pipeline_s: 0.0, ..cpu }.ceiling(report.match_s, cores);
                 results.push(serde_json::json!({

@@ -126,12 +126,36 @@ impl StageCpu {
         self.setup_s + self.read_s + self.vision_s + self.pipeline_s + self.compare_s
     }
 
+    /// Each stage's median over several runs of one log: a run slowed by other work on the host inflates
+    /// all its stages, and the median leaves that run out.
+    pub fn median(runs: &[StageCpu]) -> StageCpu {
+        let of = |stage: fn(&StageCpu) -> f64| median(runs.iter().map(stage).collect());
+        StageCpu {
+            setup_s: of(|c| c.setup_s),
+            read_s: of(|c| c.read_s),
+            vision_s: of(|c| c.vision_s),
+            pipeline_s: of(|c| c.pipeline_s),
+            compare_s: of(|c| c.compare_s),
+        }
+    }
+
     /// The fastest a check of `match_s` of match with these stages could run on `cores` cores, match
     /// seconds per wall second; none without the figures.
     pub fn ceiling(&self, match_s: f64, cores: usize) -> Option<f64> {
         let busiest = [self.read_s, self.vision_s, self.pipeline_s, self.compare_s].into_iter().fold(0.0, f64::max);
         let floor_s = self.setup_s + busiest.max((self.total_s() - self.setup_s) / cores.max(1) as f64);
         (floor_s > 0.0).then(|| match_s / floor_s)
+    }
+}
+
+/// The median of `values` (the mean of the middle two of an even count); 0 for none.
+pub fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    match values.len() {
+        0 => 0.0,
+        n if n.is_multiple_of(2) => (values[mid - 1] + values[mid]) / 2.0,
+        _ => values[mid],
     }
 }
 
@@ -144,32 +168,16 @@ fn thread_cpu_ns() -> u64 {
         .unwrap_or(0)
 }
 
-/// Adds the CPU time this thread took since `start_ns` (from [`thread_cpu_ns`]) to `total`.
-fn add_cpu_since(start_ns: u64, total: &std::sync::atomic::AtomicU64) {
-    total.fetch_add(thread_cpu_ns().saturating_sub(start_ns), std::sync::atomic::Ordering::Relaxed);
+/// The CPU time this thread took since `start_ns` (from [`thread_cpu_ns`]), seconds.
+fn cpu_s_since(start_ns: u64) -> f64 {
+    thread_cpu_ns().saturating_sub(start_ns) as f64 * 1e-9
 }
 
-/// CPU nanoseconds of each stage, added up from the threads that run it.
-#[derive(Default)]
-struct StageClocks {
-    setup: std::sync::atomic::AtomicU64,
-    read: std::sync::atomic::AtomicU64,
-    vision: std::sync::atomic::AtomicU64,
-    pipeline: std::sync::atomic::AtomicU64,
-    compare: std::sync::atomic::AtomicU64,
-}
-
-impl StageClocks {
-    fn seconds(&self) -> StageCpu {
-        let s = |c: &std::sync::atomic::AtomicU64| c.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9;
-        StageCpu {
-            setup_s: s(&self.setup),
-            read_s: s(&self.read),
-            vision_s: s(&self.vision),
-            pipeline_s: s(&self.pipeline),
-            compare_s: s(&self.compare),
-        }
-    }
+/// Runs `work` and says how much CPU time this thread took for it, seconds.
+fn timed<T>(work: impl FnOnce() -> T) -> (T, f64) {
+    let start = thread_cpu_ns();
+    let out = work();
+    (out, cpu_s_since(start))
 }
 
 /// Where a topic's messages are made in a tick's work (vision, world, AI, planning, radio), so that of two
@@ -414,26 +422,17 @@ pub fn check_log(
     // order the pipeline meets them, a batch of input at a time.
     let (events_out, events_in) = std::sync::mpsc::sync_channel::<Vec<Event>>(4);
     let tolerances = &options.tolerances;
-    let clocks = StageClocks::default();
-    add_cpu_since(setup_start, &clocks.setup);
-    let clocks = &clocks;
+    report.cpu.setup_s = cpu_s_since(setup_start);
+    // Vision's share threads come and go with each batch, so they add their time up here (nanoseconds).
+    let vision_ns = std::sync::atomic::AtomicU64::new(0);
+    let vision_ns = &vision_ns;
     let (warnings, pairing) = std::thread::scope(|scope| -> Result<(Vec<String>, Pairing), AnalyzerError> {
-        let ahead = scope.spawn(move || {
-            let start = thread_cpu_ns();
-            let warnings = read_ahead(reader, keep_truth, batches);
-            add_cpu_since(start, &clocks.read);
-            warnings
-        });
-        let compare = scope.spawn(move || {
-            let start = thread_cpu_ns();
-            let pairing = compare_all(tolerances, events_in);
-            add_cpu_since(start, &clocks.compare);
-            pairing
-        });
+        let ahead = scope.spawn(move || timed(|| read_ahead(reader, keep_truth, batches)));
+        let compare = scope.spawn(move || timed(|| compare_all(tolerances, events_in)));
         let receive = match vision {
             Some(vision) => {
                 let (seen, receive) = std::sync::mpsc::sync_channel(4);
-                scope.spawn(move || see_ahead(&vision, read, seen, &clocks.vision));
+                scope.spawn(move || see_ahead(&vision, read, seen, vision_ns));
                 receive
             }
             None => read,
@@ -536,21 +535,23 @@ pub fn check_log(
             }
             Ok(())
         };
-        let start = thread_cpu_ns();
-        let fed = feed();
-        add_cpu_since(start, &clocks.pipeline);
+        let (fed, pipeline_s) = timed(feed);
+        report.cpu.pipeline_s = pipeline_s;
         // What was made before an error still goes to the comparison: an error it finds there came first.
         if !events.is_empty() {
             let _ = events_out.send(events);
         }
         drop(events_out);
-        let compared = compare.join().expect("the comparison does not panic");
+        let (compared, compare_s) = compare.join().expect("the comparison does not panic");
+        report.cpu.compare_s = compare_s;
         let pairing = compared?;
         fed?;
-        Ok((ahead.join().unwrap_or_default(), pairing))
+        let (warnings, read_s) = ahead.join().unwrap_or_default();
+        report.cpu.read_s = read_s;
+        Ok((warnings, pairing))
     })?;
     report.warnings = warnings;
-    report.cpu = clocks.seconds();
+    report.cpu.vision_s = vision_ns.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9;
     if let Some(w) = writer {
         w.finish()?;
         report.written = options.write.as_ref().map(|p| p.display().to_string());
@@ -666,14 +667,17 @@ fn read_ahead<R: std::io::Read + std::io::Seek>(
 /// batch's frames are shared out among a few threads: each frame's detections depend on it alone and
 /// land in its own slot, so the thread count changes nothing but the speed. The threads last one
 /// batch (a pool's idle workers would spin on the cores the reader and the pipeline need).
-/// Each thread's CPU time is added to `cpu`.
+/// Each thread's CPU time is added to `cpu_ns`.
 fn see_ahead(
     vision: &Vision,
     read: std::sync::mpsc::Receiver<Vec<Fed>>,
     out: std::sync::mpsc::SyncSender<Vec<Fed>>,
-    cpu: &std::sync::atomic::AtomicU64,
+    cpu_ns: &std::sync::atomic::AtomicU64,
 ) {
     let start = thread_cpu_ns();
+    let add_since = |start_ns: u64| {
+        cpu_ns.fetch_add(thread_cpu_ns().saturating_sub(start_ns), std::sync::atomic::Ordering::Relaxed);
+    };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(VISION_THREADS);
     for mut batch in read {
         let mut frames: Vec<&mut Fed> = batch.iter_mut().filter(|(entry, _)| frame_of(entry).is_some()).collect();
@@ -684,7 +688,7 @@ fn see_ahead(
             for share in shares {
                 scope.spawn(move || {
                     see(vision, share);
-                    add_cpu_since(0, cpu);
+                    add_since(0);
                 });
             }
             if let Some(share) = here {
@@ -696,7 +700,7 @@ fn see_ahead(
             break;
         }
     }
-    add_cpu_since(start, cpu);
+    add_since(start);
 }
 
 /// Threads vision runs on at most in a check.
@@ -744,5 +748,14 @@ mod tests {
         let even = StageCpu { setup_s: 0.0, read_s: 1.0, vision_s: 1.0, pipeline_s: 1.0, compare_s: 1.0 };
         assert_eq!(even.ceiling(4.0, 2), Some(2.0));
         assert_eq!(StageCpu::default().ceiling(4.0, 2), None);
+    }
+
+    #[test]
+    fn the_median_of_runs_is_taken_stage_by_stage() {
+        let run = |read_s, pipeline_s| StageCpu { read_s, pipeline_s, ..StageCpu::default() };
+        let m = StageCpu::median(&[run(1.0, 9.0), run(3.0, 2.0), run(2.0, 4.0)]);
+        assert_eq!((m.read_s, m.pipeline_s), (2.0, 4.0));
+        assert_eq!(super::median(vec![4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(super::median(Vec::new()), 0.0);
     }
 }

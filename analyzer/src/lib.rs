@@ -45,7 +45,7 @@ mod replay;
 mod report;
 
 pub use bless::{BlessReport, bless_log, diff_logs};
-pub use check::{CheckOptions, CheckReport, StageCpu, check_log, check_logs, log_span_ns, parse_config_edit};
+pub use check::{CheckOptions, CheckReport, StageCpu, check_log, check_logs, log_span_ns, median, parse_config_edit};
 pub use diff::{Divergence, FieldDiff, Tolerances, TopicCheck, family_key, first_difference};
 pub use error::AnalyzerError;
 pub use export::{ExportFormat, ExportOptions, ExportReport, export};
