@@ -795,6 +795,38 @@ mod tests {
         assert!(handler.target.dist(ball) > 300.0 && handler.target.x < 3500.0, "{handler:?}");
     }
 
+    /// An opponent pressing beside our robot may shove it along with the ball: a ball it
+    /// dribbles towards our area is left alone half a second before it gets there, not at the
+    /// last moment. A ball rolling there unheld, or held still or going away, is gone for.
+    #[test]
+    fn a_pressed_robot_leaves_a_ball_carried_towards_an_area() {
+        let action_with = |opponent_beside: bool, ball_vx_mm_per_s: f64| {
+            let mut ai = ai();
+            ai.on_referee(&referee(RefereeCommand::ForceStart));
+            // Our area's front is at x = -3500: the ball is 525 mm out, our robot beside it.
+            let mut w = world((-2975.0, 0.0));
+            if let Some(b) = w.ball.as_mut() {
+                b.vx_mm_per_s = ball_vx_mm_per_s;
+            }
+            let r = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 1).unwrap();
+            (r.x_mm, r.y_mm, r.heading_rad) = (-3060.0, -150.0, 1.0);
+            // Their robot 3 dribbles the ball towards our goal (or, far off, leaves it alone).
+            let r = w.robots.iter_mut().find(|r| r.team == Team::Yellow && r.robot_id == 3).unwrap();
+            (r.x_mm, r.y_mm, r.heading_rad) = if opponent_beside {
+                (-2880.0, 0.0, std::f64::consts::PI)
+            } else {
+                (-1500.0, 1200.0, std::f64::consts::PI)
+            };
+            r.vx_mm_per_s = ball_vx_mm_per_s;
+            let out = ai.tick(&w);
+            out.intents.iter().find(|i| i.robot_id == 1).unwrap().action
+        };
+        assert_eq!(action_with(true, -900.0), "hold_off");
+        assert_ne!(action_with(false, -900.0), "hold_off");
+        assert_ne!(action_with(true, 0.0), "hold_off");
+        assert_ne!(action_with(true, 900.0), "hold_off");
+    }
+
     /// In a stop the goalie keeps the distance from the ball too (at half time it crosses the
     /// field past the ball), and before our kick-off the kicker slows as it reaches the ball.
     #[test]

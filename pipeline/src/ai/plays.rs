@@ -154,6 +154,8 @@ pub(super) fn back_into_view(ctx: &Ctx, unseen: &[(Body, TimeNs)]) -> (DecisionN
 
 /// A field player's intent, unless it would touch the ball while partly inside a defence area
 /// (a foul): then it holds off a little way back. A ball on our own area's edge is the goalie's.
+/// With an opponent close beside it, the touch is judged where the ball is carried to within
+/// half a second: a robot shoved along with the ball cannot break off at the last moment.
 fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     let (Some(ball), Some(me)) = (ctx.ball, ctx.our(intent.robot_id)) else { return intent };
     if !intent.avoid_defence_areas || intent.halt || intent.avoid_ball_mm > 0.0 {
@@ -163,13 +165,16 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     let reach = g.front_mm + g.ball_radius_mm;
     // Where the robot stands when it meets the ball: on it when close, else at its target; and,
     // driving straight through the ball, where that drive ends.
-    let contact = if me.pos.dist(ball) < 400.0 { ball - (ball - me.pos).unit() * reach } else { intent.target };
+    let close = me.pos.dist(ball) < 400.0;
+    let contact = if close { ball - (ball - me.pos).unit() * reach } else { intent.target };
     let near_area = |p: Vec2| {
         [Side::Negative, Side::Positive]
             .into_iter()
             .any(|side| ctx.cfg.field.near_defence_area(side, p.point(), g.radius_mm + FOUL_MARGIN_MM))
     };
-    let fouls = near_area(contact) || (intent.direct && near_area(intent.target));
+    let pressed = ctx.theirs.iter().any(|o| o.pos.dist(me.pos) < 2.0 * g.radius_mm + PRESSED_GAP_MM);
+    let carried_in = pressed && close && near_area(contact + ctx.ball_vel * CARRIED_S);
+    let fouls = near_area(contact) || carried_in || (intent.direct && near_area(intent.target));
     if !fouls {
         return intent;
     }
@@ -192,6 +197,11 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
 /// How far beyond the robot's radius a touch is kept from the defence areas, millimetres: what
 /// vision's lag, a ball pushed on and a robot braking late take it further in.
 const FOUL_MARGIN_MM: f64 = 30.0;
+/// The gap between two robots within which one may shove the other, millimetres.
+const PRESSED_GAP_MM: f64 = 100.0;
+/// How far ahead, seconds, the ball's way is followed for a robot an opponent presses: about
+/// what a robot shoved along at the ball's speed needs to brake and turn away.
+const CARRIED_S: f64 = 0.5;
 /// Spots round the ball a robot holding off may take.
 const HOLD_OFF_SPOTS: usize = 16;
 
