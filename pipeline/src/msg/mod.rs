@@ -235,7 +235,13 @@ impl Message {
     /// Reads a JSON message of the given family.
     pub fn from_json(family: Family, json: &[u8]) -> Result<Message, PipelineError> {
         fn parse<T: serde::de::DeserializeOwned>(family: Family, json: &[u8]) -> Result<T, PipelineError> {
-            serde_json::from_slice(json).map_err(|source| PipelineError::Json {
+            // Checked as UTF-8 once, the text's strings are not checked again one by one; text that
+            // is not UTF-8 goes to the slice parser, which says where.
+            let parsed = match std::str::from_utf8(json) {
+                Ok(text) => serde_json::from_str(text),
+                Err(_) => serde_json::from_slice(json),
+            };
+            parsed.map_err(|source| PipelineError::Json {
                 family: family.schema_name(),
                 version: family.version(),
                 source,
@@ -334,5 +340,14 @@ mod tests {
         let err = Message::from_json(Family::World, b"{\"now_ns\": \"soon\"}").unwrap_err();
         let text = err.to_string();
         assert!(text.contains("wingers.WorldState") && text.contains("version 1"), "{text}");
+    }
+
+    /// A payload that is not UTF-8 is refused as JSON that does not decode, saying where.
+    #[test]
+    fn a_payload_not_utf8_is_refused_with_its_place() {
+        let err = Message::from_json(Family::Tick, b"{\"tick_seq\": 1, \"now_ns\": \"\xff\"}").unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, PipelineError::Json { .. }), "{text}");
+        assert!(text.contains("wingers.Tick") && text.contains("column"), "{text}");
     }
 }
