@@ -1724,6 +1724,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         100.0 * m.error_share
                     );
                 }
+                println!(
+                    "    smoothed over the whole match, no commands: ours {:.3}, theirs {:.3} (as low as these models go)",
+                    f.smoothed_position_ratio[0], f.smoothed_position_ratio[1]
+                );
                 println!("  velocity RMSE              {:8.1} mm/s (target <= 80) {}", vel, mark(vel <= 80.0));
                 println!(
                     "  own robots predicted       {:8.2} mm  (target <= 5)   {}   median {:.2} mm; {:.2} mm without commands",

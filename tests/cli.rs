@@ -278,6 +278,19 @@ fn eval_tracking_takes_filter_settings_from_a_file() {
     assert!(err.contains("world.tracking.robot_sigma: no such setting"), "{err}");
 }
 
+/// The smoother over the whole match sees the later detections too: for the opponents, whose
+/// commands neither is told, it beats the live filter.
+#[test]
+fn eval_tracking_gives_the_smoother_beside_the_filter() {
+    let out: serde_json::Value =
+        serde_json::from_str(&ok(&["eval", "tracking", "--seeds", "1", "--seconds", "5", "--json"])).unwrap();
+    let smoothed = out["smoothed_position_ratio"].as_array().unwrap();
+    assert_eq!(smoothed.len(), 2, "ours and theirs: {out}");
+    let theirs = smoothed[1].as_f64().unwrap();
+    assert!(theirs > 0.0 && theirs < out["opponent_position_ratio"].as_f64().unwrap(), "{out}");
+    assert!(smoothed[0].as_f64().unwrap() > 0.0, "{out}");
+}
+
 #[test]
 fn bench_planner_reports_both_planners_as_json() {
     let out: serde_json::Value =

@@ -109,6 +109,10 @@ pub struct TrackingFigures {
     pub opponent_position_ratio: f64,
     /// The ratio by what the robot was doing (from the truth), ours and theirs.
     pub position_ratio_by_motion: Vec<MotionRatio>,
+    /// The same ratio for the Rauch–Tung–Striebel smoother over each whole match, told no commands
+    /// (ours, theirs): what the filter's models make of every detection, the later ones too. A filter
+    /// sees only the earlier ones, so this is about as low as its ratio can go with these models.
+    pub smoothed_position_ratio: [f64; 2],
     /// At the tick time: the newest raw detection of each object.
     pub raw_at_now: ErrorRow,
     /// At the tick time: the filter without prediction.
@@ -253,6 +257,7 @@ pub fn tracking(
         own_position_ratio: acc.team_capture[0][1].value() / acc.team_capture[0][0].value(),
         opponent_position_ratio: acc.team_capture[1][1].value() / acc.team_capture[1][0].value(),
         position_ratio_by_motion: by_motion(&acc),
+        smoothed_position_ratio: acc.smoothed_capture.map(|[raw, smoothed]| smoothed.value() / raw.value()),
         raw_at_now: acc.raw_now.figures(false),
         filter_at_now: acc.filter_now.figures(true),
         predicted_at_now: acc.predicted_now.figures(true),
@@ -318,6 +323,8 @@ struct Acc {
     team_capture: [[Rms; 2]; 2],
     /// Per team and motion: raw and filtered position at capture.
     motion_capture: [[[Rms; 2]; 3]; 2],
+    /// Per team (ours, theirs): raw and smoothed position at capture.
+    smoothed_capture: [[Rms; 2]; 2],
     raw_now: Row,
     filter_now: Row,
     predicted_now: Row,
@@ -402,6 +409,9 @@ fn run_seed(
     let mut out = Vec::new();
     let mut next_tick = TimeNs::ZERO;
     let mut next_report = TimeNs::ZERO;
+    // For the smoother over the whole match: every frame as fed, and each robot detection with its truth.
+    let mut frames = Vec::new();
+    let mut detected: Vec<Detected> = Vec::new();
     while sim.now() < end && !sim.finished() {
         out.clear();
         // A step that starts at or after a command time runs the command tick first, with the truth at its start.
@@ -454,15 +464,28 @@ fn run_seed(
                     }
                     world.on_detections(&d);
                     blind.on_detections(&d);
-                    let Some(truth) = truths.get(&d.capture_ns) else { continue };
+                    let Some(truth) = truths.get(&d.capture_ns) else {
+                        frames.push(d);
+                        continue;
+                    };
                     let before = truths.range(..d.capture_ns).next_back().map(|(_, t)| t);
                     capture_errors(acc, &world, &d, truth, before, &mut seam);
                     for r in &d.robots {
                         last_raw.insert((r.team, r.robot_id), (r.x_mm, r.y_mm, r.heading_rad));
+                        if let Some(t) = truth.robots.iter().find(|t| t.team == r.team && t.robot_id == r.robot_id) {
+                            let ours = r.team == wc.our_team;
+                            detected.push(Detected {
+                                key: (r.team, r.robot_id, d.capture_ns),
+                                ours,
+                                raw_mm: dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm),
+                                truth_mm: (t.x_mm, t.y_mm),
+                            });
+                        }
                     }
                     if let Some(b) = d.balls.first() {
                         last_raw_ball = Some((b.x_mm, b.y_mm));
                     }
+                    frames.push(d);
                 }
                 _ => {}
             }
@@ -472,7 +495,34 @@ fn run_seed(
             next_report = sim.now() + TimeNs::from_millis(500);
         }
     }
+    smoothed_errors(acc, wc, &frames, &detected);
     world.counters().clone()
+}
+
+/// A robot detection at its capture time: raw error and the truth there, for the smoother's comparison.
+struct Detected {
+    key: (Team, u8, TimeNs),
+    ours: bool,
+    raw_mm: f64,
+    truth_mm: (f64, f64),
+}
+
+/// Raw and smoothed errors at every robot detection the smoother has a sample for.
+fn smoothed_errors(acc: &mut Acc, wc: &WorldConfig, frames: &[pipeline::Detections], detected: &[Detected]) {
+    let log = pipeline::tracking::smooth_detections(&wc.tracking, &wc.field, frames);
+    let smoothed: BTreeMap<(Team, u8, TimeNs), (f64, f64)> = log
+        .tracks
+        .iter()
+        .filter_map(|track| track.robot.map(|robot| (robot, track)))
+        .flat_map(|((team, id), track)| track.samples.iter().map(move |s| ((team, id, s.t_ns), (s.x_mm, s.y_mm))))
+        .collect();
+    for d in detected {
+        if let Some(&(x, y)) = smoothed.get(&d.key) {
+            let side = &mut acc.smoothed_capture[usize::from(!d.ours)];
+            side[0].add(d.raw_mm);
+            side[1].add(dist(x, y, d.truth_mm.0, d.truth_mm.1));
+        }
+    }
 }
 
 /// Raw and filtered errors at a frame's capture time, and the seam steps.
