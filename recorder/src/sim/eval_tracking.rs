@@ -473,10 +473,8 @@ fn run_seed(
                     for r in &d.robots {
                         last_raw.insert((r.team, r.robot_id), (r.x_mm, r.y_mm, r.heading_rad));
                         if let Some(t) = truth.robots.iter().find(|t| t.team == r.team && t.robot_id == r.robot_id) {
-                            let ours = r.team == wc.our_team;
                             detected.push(Detected {
                                 key: (r.team, r.robot_id, d.capture_ns),
-                                ours,
                                 raw_mm: dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm),
                                 truth_mm: (t.x_mm, t.y_mm),
                             });
@@ -502,7 +500,6 @@ fn run_seed(
 /// A robot detection at its capture time: raw error and the truth there, for the smoother's comparison.
 struct Detected {
     key: (Team, u8, TimeNs),
-    ours: bool,
     raw_mm: f64,
     truth_mm: (f64, f64),
 }
@@ -518,7 +515,7 @@ fn smoothed_errors(acc: &mut Acc, wc: &WorldConfig, frames: &[pipeline::Detectio
         .collect();
     for d in detected {
         if let Some(&(x, y)) = smoothed.get(&d.key) {
-            let side = &mut acc.smoothed_capture[usize::from(!d.ours)];
+            let side = &mut acc.smoothed_capture[usize::from(d.key.0 != wc.our_team)];
             side[0].add(d.raw_mm);
             side[1].add(dist(x, y, d.truth_mm.0, d.truth_mm.1));
         }
