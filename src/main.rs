@@ -1725,7 +1725,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     );
                 }
                 println!(
-                    "    smoothed over the whole match, no commands: ours {:.3}, theirs {:.3} (as low as these models go)",
+                    "    smoothed over the whole match, no commands: ours {:.3}, theirs {:.3} (the same models with the later detections too)",
                     f.smoothed_position_ratio[0], f.smoothed_position_ratio[1]
                 );
                 println!("  velocity RMSE              {:8.1} mm/s (target <= 80) {}", vel, mark(vel <= 80.0));

@@ -464,24 +464,23 @@ fn run_seed(
                     }
                     world.on_detections(&d);
                     blind.on_detections(&d);
-                    let Some(truth) = truths.get(&d.capture_ns) else {
-                        frames.push(d);
-                        continue;
-                    };
-                    let before = truths.range(..d.capture_ns).next_back().map(|(_, t)| t);
-                    capture_errors(acc, &world, &d, truth, before, &mut seam);
-                    for r in &d.robots {
-                        last_raw.insert((r.team, r.robot_id), (r.x_mm, r.y_mm, r.heading_rad));
-                        if let Some(t) = truth.robots.iter().find(|t| t.team == r.team && t.robot_id == r.robot_id) {
-                            detected.push(Detected {
-                                key: (r.team, r.robot_id, d.capture_ns),
-                                raw_mm: dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm),
-                                truth_mm: (t.x_mm, t.y_mm),
-                            });
+                    if let Some(truth) = truths.get(&d.capture_ns) {
+                        let before = truths.range(..d.capture_ns).next_back().map(|(_, t)| t);
+                        capture_errors(acc, &world, &d, truth, before, &mut seam);
+                        for r in &d.robots {
+                            last_raw.insert((r.team, r.robot_id), (r.x_mm, r.y_mm, r.heading_rad));
+                            if let Some(t) = truth.robots.iter().find(|t| t.team == r.team && t.robot_id == r.robot_id)
+                            {
+                                detected.push(Detected {
+                                    key: (r.team, r.robot_id, d.capture_ns),
+                                    raw_mm: dist(r.x_mm, r.y_mm, t.x_mm, t.y_mm),
+                                    truth_mm: (t.x_mm, t.y_mm),
+                                });
+                            }
                         }
-                    }
-                    if let Some(b) = d.balls.first() {
-                        last_raw_ball = Some((b.x_mm, b.y_mm));
+                        if let Some(b) = d.balls.first() {
+                            last_raw_ball = Some((b.x_mm, b.y_mm));
+                        }
                     }
                     frames.push(d);
                 }
