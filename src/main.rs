@@ -1573,7 +1573,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     s.goal_difference_ci95.1
                 );
                 let total: u64 = s.violations.values().sum();
-                println!("  rule violations: {total} {:?}", s.violations);
+                println!(
+                    "  rule violations: {total} {:?}: {:.3} per match (95 % CI {:.3}–{:.3})",
+                    s.violations, s.violations_per_match, s.violations_per_match_ci95.0, s.violations_per_match_ci95.1
+                );
                 let after_shove: u64 = s.violations_after_shove.values().sum();
                 println!(
                     "    of them {after_shove} within {} s of a robot of theirs driving into ours {:?}",

@@ -457,6 +457,12 @@ pub struct TournamentSummary {
     pub violations: std::collections::BTreeMap<String, u64>,
     /// Of those, the ones just after a robot of the other team drove into ours, by kind.
     pub violations_after_shove: std::collections::BTreeMap<String, u64>,
+    /// Rule violations per match, all kinds.
+    pub violations_per_match: f64,
+    /// Exact 95 % interval of the violations per match (Garwood's, the count taken as Poisson): a
+    /// rare kind of foul varies so much between runs of a few hundred matches that two counts are
+    /// told apart only where their intervals are.
+    pub violations_per_match_ci95: (f64, f64),
     /// Median match time of our first kick, seconds.
     pub first_shot_median_s: Option<f64>,
 }
@@ -488,6 +494,8 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
     };
     let violations = total(|r| &r.violations);
     let violations_after_shove = total(|r| &r.violations_after_shove);
+    let count: u64 = violations.values().sum();
+    let (low, high) = poisson_ci95(count);
     let mut shots: Vec<f64> = results.iter().filter_map(|r| r.first_shot_s).collect();
     shots.sort_by(f64::total_cmp);
     TournamentSummary {
@@ -503,13 +511,55 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
         goal_difference_ci95: (mean - 1.96 * se, mean + 1.96 * se),
         violations,
         violations_after_shove,
+        violations_per_match: count as f64 / nf,
+        violations_per_match_ci95: (low / nf, high / nf),
         first_shot_median_s: shots.get(shots.len() / 2).copied(),
     }
+}
+
+/// The exact (Garwood) 95 % interval of a Poisson mean from one count: the means under which a
+/// count this high, and one this low, each has a chance of 2.5 %.
+fn poisson_ci95(count: u64) -> (f64, f64) {
+    // P(X <= k) for X ~ Poisson(mean), summed in order from the mode's side; counts here are small.
+    let cdf = |k: u64, mean: f64| -> f64 {
+        let mut term = (-mean).exp();
+        let mut sum = term;
+        for i in 1..=k {
+            term *= mean / i as f64;
+            sum += term;
+        }
+        sum.min(1.0)
+    };
+    // The mean at which P(X <= k) falls to `chance`, by bisection (it falls as the mean grows).
+    let mean_where = |k: u64, chance: f64| {
+        let (mut lo, mut hi) = (0.0f64, 10.0 + 4.0 * count as f64);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(k, mid) > chance {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    };
+    // P(X >= count) = 2.5 % below, P(X <= count) = 2.5 % above.
+    let low = if count == 0 { 0.0 } else { mean_where(count - 1, 0.975) };
+    (low, mean_where(count, 0.025))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The interval of a Poisson count is the exact one the tables give.
+    #[test]
+    fn poisson_interval_matches_the_tables() {
+        for (count, low, high) in [(0, 0.0, 3.689), (1, 0.0253, 5.572), (13, 6.922, 22.230), (26, 16.984, 38.097)] {
+            let (l, h) = poisson_ci95(count);
+            assert!((l - low).abs() < 2e-3 && (h - high).abs() < 2e-3, "{count}: {l} {h}");
+        }
+    }
 
     /// The tournament's counts add up each match's, those after a shove apart and among them.
     #[test]
