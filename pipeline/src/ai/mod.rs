@@ -795,12 +795,14 @@ mod tests {
         assert!(handler.target.dist(ball) > 300.0 && handler.target.x < 3500.0, "{handler:?}");
     }
 
-    /// An opponent pressing beside our robot may shove it along with the ball: a ball it
-    /// dribbles towards our area is left alone half a second before it gets there, not at the
-    /// last moment. A ball rolling there unheld, or held still or going away, is gone for.
+    /// Near the ball a touch is judged half a second ahead and where the robot's own speed carries
+    /// it. Our robot tackles an opponent that has the ball beside our area: a ball dribbled
+    /// towards the area is left alone before it gets there (the opponent could shove our robot in
+    /// along with it), and so is a still ball our robot runs at so fast that it would stop only
+    /// inside. A ball held still or going away, met at a speed that stops in time, is gone for.
     #[test]
-    fn a_pressed_robot_leaves_a_ball_carried_towards_an_area() {
-        let action_with = |opponent_beside: bool, ball_vx_mm_per_s: f64| {
+    fn a_robot_leaves_a_ball_it_would_meet_inside_an_area() {
+        let action_with = |ball_vx_mm_per_s: f64, our_vx_mm_per_s: f64| {
             let mut ai = ai();
             ai.on_referee(&referee(RefereeCommand::ForceStart));
             // Our area's front is at x = -3500: the ball is 525 mm out, our robot beside it.
@@ -810,21 +812,19 @@ mod tests {
             }
             let r = w.robots.iter_mut().find(|r| r.team == Team::Blue && r.robot_id == 1).unwrap();
             (r.x_mm, r.y_mm, r.heading_rad) = (-3060.0, -150.0, 1.0);
-            // Their robot 3 dribbles the ball towards our goal (or, far off, leaves it alone).
+            r.vx_mm_per_s = our_vx_mm_per_s;
+            // Their robot 3 has the ball, moving with it.
             let r = w.robots.iter_mut().find(|r| r.team == Team::Yellow && r.robot_id == 3).unwrap();
-            (r.x_mm, r.y_mm, r.heading_rad) = if opponent_beside {
-                (-2880.0, 0.0, std::f64::consts::PI)
-            } else {
-                (-1500.0, 1200.0, std::f64::consts::PI)
-            };
+            (r.x_mm, r.y_mm, r.heading_rad) = (-2880.0, 0.0, std::f64::consts::PI);
             r.vx_mm_per_s = ball_vx_mm_per_s;
             let out = ai.tick(&w);
             out.intents.iter().find(|i| i.robot_id == 1).unwrap().action
         };
-        assert_eq!(action_with(true, -900.0), "hold_off");
-        assert_ne!(action_with(false, -900.0), "hold_off");
-        assert_ne!(action_with(true, 0.0), "hold_off");
-        assert_ne!(action_with(true, 900.0), "hold_off");
+        assert_eq!(action_with(-900.0, 0.0), "hold_off");
+        assert_eq!(action_with(0.0, -2000.0), "hold_off");
+        assert_eq!(action_with(0.0, 0.0), "tackle");
+        assert_eq!(action_with(900.0, 0.0), "tackle");
+        assert_eq!(action_with(0.0, -500.0), "tackle");
     }
 
     /// In a stop the goalie keeps the distance from the ball too (at half time it crosses the

@@ -154,8 +154,10 @@ pub(super) fn back_into_view(ctx: &Ctx, unseen: &[(Body, TimeNs)]) -> (DecisionN
 
 /// A field player's intent, unless it would touch the ball while partly inside a defence area
 /// (a foul): then it holds off a little way back. A ball on our own area's edge is the goalie's.
-/// With an opponent close beside it, the touch is judged where the ball is carried to within
-/// half a second: a robot shoved along with the ball cannot break off at the last moment.
+/// Near the ball the touch is judged where the ball will be in half a second, and where the
+/// robot's own speed carries it before it can stop: a robot that meets a ball rolling into an
+/// area, or runs at one beside it, cannot break off at the last moment, least of all while an
+/// opponent shoves it along.
 fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     let (Some(ball), Some(me)) = (ctx.ball, ctx.our(intent.robot_id)) else { return intent };
     if !intent.avoid_defence_areas || intent.halt || intent.avoid_ball_mm > 0.0 {
@@ -172,9 +174,11 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
             .into_iter()
             .any(|side| ctx.cfg.field.near_defence_area(side, p.point(), g.radius_mm + FOUL_MARGIN_MM))
     };
-    let pressed = ctx.theirs.iter().any(|o| o.pos.dist(me.pos) < 2.0 * g.radius_mm + PRESSED_GAP_MM);
-    let carried_in = pressed && close && near_area(contact + ctx.ball_vel * CARRIED_S);
-    let fouls = near_area(contact) || carried_in || (intent.direct && near_area(intent.target));
+    let carried_in = close && near_area(contact + ctx.ball_vel * CARRIED_S);
+    // Braking at the full rate from its speed now, the robot stops v² / 2a further on.
+    let stopping_s = me.vel.norm() / (2.0 * g.max_accel_mm_per_s2.max(1.0));
+    let run_in = close && near_area(contact + me.vel * stopping_s);
+    let fouls = near_area(contact) || carried_in || run_in || (intent.direct && near_area(intent.target));
     if !fouls {
         return intent;
     }
@@ -197,10 +201,8 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
 /// How far beyond the robot's radius a touch is kept from the defence areas, millimetres: what
 /// vision's lag, a ball pushed on and a robot braking late take it further in.
 const FOUL_MARGIN_MM: f64 = 30.0;
-/// The gap between two robots within which one may shove the other, millimetres.
-const PRESSED_GAP_MM: f64 = 100.0;
-/// How far ahead, seconds, the ball's way is followed for a robot an opponent presses: about
-/// what a robot shoved along at the ball's speed needs to brake and turn away.
+/// How far ahead, seconds, the ball's way is followed for a robot near it: about what a robot
+/// carried along at the ball's speed needs to brake and turn away.
 const CARRIED_S: f64 = 0.5;
 /// Spots round the ball a robot holding off may take.
 const HOLD_OFF_SPOTS: usize = 16;
