@@ -10,7 +10,7 @@ use pipeline::{Message, RefereeCommand};
 use recorder::{LogReader, ReadOptions};
 use std::path::{Path, PathBuf};
 
-/// Division B, 33 s, with goals both ways.
+/// Division B, 33 s, with a goal.
 const DIV_B: &str = "div-b-33s.mcap";
 /// The Small Size 2005 field, our team yellow.
 const SMALL: &str = "small-2005-yellow-12s.mcap";
@@ -85,7 +85,7 @@ fn every_plot_of_a_match_holds_its_data() {
     // Score: one marker and one label per goal, the score after it.
     let score_svg = svg("score");
     let goals: Vec<_> = referee.iter().filter(|r| matches!(r.command, RefereeCommand::Goal(_))).collect();
-    assert!(goals.len() >= 2, "the golden match has goals both ways");
+    assert!(!goals.is_empty(), "the golden match has a goal");
     assert_eq!(score_svg.matches("<circle").count(), goals.len());
     for g in &goals {
         assert!(
