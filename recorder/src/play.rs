@@ -520,15 +520,20 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
 /// The exact (Garwood) 95 % interval of a Poisson mean from one count: the means under which a
 /// count this high, and one this low, each has a chance of 2.5 %.
 fn poisson_ci95(count: u64) -> (f64, f64) {
-    // P(X <= k) for X ~ Poisson(mean), summed in order from the mode's side; counts here are small.
+    // P(X <= k) for X ~ Poisson(mean), its terms summed in logs: e^-mean alone underflows past a
+    // mean of about 745, which a tournament with behaviours switched off can reach.
     let cdf = |k: u64, mean: f64| -> f64 {
-        let mut term = (-mean).exp();
-        let mut sum = term;
-        for i in 1..=k {
-            term *= mean / i as f64;
-            sum += term;
+        if mean <= 0.0 {
+            return 1.0;
         }
-        sum.min(1.0)
+        let mut log_term = -mean;
+        let mut log_terms = vec![log_term];
+        for i in 1..=k {
+            log_term += (mean / i as f64).ln();
+            log_terms.push(log_term);
+        }
+        let top = log_terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (top.exp() * log_terms.iter().map(|t| (t - top).exp()).sum::<f64>()).min(1.0)
     };
     // The mean at which P(X <= k) falls to `chance`, by bisection (it falls as the mean grows).
     let mean_where = |k: u64, chance: f64| {
@@ -552,12 +557,16 @@ fn poisson_ci95(count: u64) -> (f64, f64) {
 mod tests {
     use super::*;
 
-    /// The interval of a Poisson count is the exact one the tables give.
+    /// The interval of a Poisson count is the exact one the chi-square tables give (the Wilson–Hilferty
+    /// approximation for a count of 1000), for large counts too.
     #[test]
     fn poisson_interval_matches_the_tables() {
-        for (count, low, high) in [(0, 0.0, 3.689), (1, 0.0253, 5.572), (13, 6.922, 22.230), (26, 16.984, 38.097)] {
+        for (count, low, high) in
+            [(0, 0.0, 3.689), (1, 0.0253, 5.572), (13, 6.922, 22.230), (26, 16.984, 38.097), (1000, 938.97, 1063.95)]
+        {
             let (l, h) = poisson_ci95(count);
-            assert!((l - low).abs() < 2e-3 && (h - high).abs() < 2e-3, "{count}: {l} {h}");
+            let tolerance = if count > 100 { 0.1 } else { 2e-3 };
+            assert!((l - low).abs() < tolerance && (h - high).abs() < tolerance, "{count}: {l} {h}");
         }
     }
 
