@@ -54,10 +54,11 @@ fn sanitise(p: Point2Mm) -> Point2Mm {
 ///
 /// Each plan tries, in order: the straight segment; the previous path, trimmed to where the robot
 /// now is, if the goal moved less than [`ErrtConfig::reuse_goal_tolerance_mm`] and it is still free;
-/// a tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere
-/// (with [`ErrtConfig::retry_iterations`] only, for a goal near one the last search gave up on),
-/// after which the path's tree nodes join the cache and the path is smoothed. All buffers are kept, so a
-/// plan allocates only the path it returns.
+/// the same for the way a search that gave up found towards a goal that stays, for a few plans; a
+/// tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere (with
+/// [`ErrtConfig::retry_iterations`] only, for a goal near one the last search gave up on), after which
+/// the path's tree nodes join the cache and the path is smoothed. All buffers are kept, so a plan
+/// allocates only the path it returns.
 #[derive(Debug, Clone)]
 pub struct ErrtPlanner {
     field: FieldGeometry,
@@ -70,12 +71,22 @@ pub struct ErrtPlanner {
     previous_goal: Option<Point2Mm>,
     /// The goal the last search gave up on, if it did.
     failed_goal: Option<Point2Mm>,
+    /// The way that search found (to the tree node nearest its goal) and the goal it was for, while
+    /// it may be followed.
+    toward_failed: Vec<Point2Mm>,
+    toward_failed_goal: Option<Point2Mm>,
+    /// Plans that followed `toward_failed` since the search that found it.
+    toward_failed_plans: u32,
     raw: Vec<Point2Mm>,
     path: Vec<Point2Mm>,
 }
 
 /// A goal this near the one the last search gave up on is tried with [`ErrtConfig::retry_iterations`], millimetres.
 const RETRY_GOAL_RADIUS_MM: f64 = 300.0;
+/// Plans that follow the way a search that gave up found, while its goal stays, before the next search.
+/// A goal out of reach for one tick mostly is for the next few: at a stop in the golden matches, 66
+/// searches in a row failed for one blocking spot, squeezed between the ball's circle and our area.
+const FOLLOW_FAILED_PLANS: u32 = 5;
 
 impl ErrtPlanner {
     /// A planner on `field`; `seed` is the run's and `stream` the robot's id.
@@ -91,6 +102,9 @@ impl ErrtPlanner {
             previous: Vec::new(),
             previous_goal: None,
             failed_goal: None,
+            toward_failed: Vec::new(),
+            toward_failed_goal: None,
+            toward_failed_plans: 0,
             raw: Vec::new(),
             path: Vec::new(),
         }
@@ -112,14 +126,21 @@ impl ErrtPlanner {
         self.previous.clear();
         self.previous_goal = None;
         self.failed_goal = None;
+        self.toward_failed_goal = None;
     }
 
     /// Plans from `req.start` to `req.goal`.
     pub fn plan(&mut self, req: &PlanRequest<'_>) -> Plan {
         self.scene.rebuild(&self.field, &self.config, req);
         let ends = Ends::of(&self.scene, req);
-        let mut plan =
-            Plan { path: Vec::new(), reached_goal: true, goal_moved: ends.goal_moved, reused: false, iterations: 0 };
+        let mut plan = Plan {
+            path: Vec::new(),
+            reached_goal: true,
+            goal_moved: ends.goal_moved,
+            reused: false,
+            detoured: false,
+            iterations: 0,
+        };
         ends.begin(&mut self.path);
         let prefix_len = self.path.len();
         if self.scene.segment_free(ends.free_start, ends.goal) {
@@ -127,6 +148,12 @@ impl ErrtPlanner {
             self.path.push(ends.goal);
         } else if self.reuse(&ends) {
             plan.reused = true;
+        } else if self.follow_failed(&ends) {
+            plan.reused = true;
+            plan.reached_goal = false;
+        } else if detour_into(&self.scene, ends.free_start, ends.goal, &mut self.raw) {
+            plan.detoured = true;
+            smooth_into(&self.scene, &self.raw, &mut self.path);
         } else {
             let retrying = self
                 .failed_goal
@@ -154,6 +181,12 @@ impl ErrtPlanner {
             smooth_into(&self.scene, &self.raw, &mut self.path);
             if reached {
                 self.remember_waypoints();
+                self.toward_failed_goal = None;
+            } else {
+                self.toward_failed.clear();
+                self.toward_failed.extend_from_slice(&self.path[prefix_len..]);
+                self.toward_failed_goal = Some(ends.goal);
+                self.toward_failed_plans = 0;
             }
         }
         if self.path.len() == 1 {
@@ -177,27 +210,46 @@ impl ErrtPlanner {
         if self.previous.len() < 2 || distance_sq(previous_goal, ends.goal) > tol * tol {
             return false;
         }
-        // The segment the robot is on: the nearest one (the latest on ties, the robot moves forward).
-        let mut best = (f64::INFINITY, 0);
-        for (i, w) in self.previous.windows(2).enumerate() {
-            let d = point_segment_distance_sq(ends.free_start, w[0], w[1]);
-            if d <= best.0 {
-                best = (d, i);
-            }
-        }
-        let tol = self.config.reuse_start_tolerance_mm;
-        if best.0 > tol * tol {
+        let Some(at) = nearest_segment(&self.previous, ends.free_start, self.config.reuse_start_tolerance_mm) else {
             return false;
-        }
+        };
         let keep_from = self.path.len();
         self.path.push(ends.free_start);
         let last = self.previous.len() - 1;
-        self.path.extend_from_slice(&self.previous[best.1 + 1..last]);
+        self.path.extend_from_slice(&self.previous[at + 1..last]);
         self.path.push(ends.goal);
         if !self.scene.path_free(&self.path[keep_from..]) {
             self.path.truncate(keep_from);
             return false;
         }
+        true
+    }
+
+    /// Puts the way the last search that gave up found, trimmed to the robot, into `self.path` when it
+    /// may still be followed: for [`FOLLOW_FAILED_PLANS`] plans after that search, while the goal is
+    /// within [`ErrtConfig::reuse_goal_tolerance_mm`] of that search's, the robot near the way, and the
+    /// way free.
+    fn follow_failed(&mut self, ends: &Ends) -> bool {
+        let Some(goal) = self.toward_failed_goal else { return false };
+        let tol = self.config.reuse_goal_tolerance_mm;
+        if self.toward_failed_plans >= FOLLOW_FAILED_PLANS
+            || self.toward_failed.len() < 2
+            || distance_sq(goal, ends.goal) > tol * tol
+        {
+            return false;
+        }
+        let Some(at) = nearest_segment(&self.toward_failed, ends.free_start, self.config.reuse_start_tolerance_mm)
+        else {
+            return false;
+        };
+        let keep_from = self.path.len();
+        self.path.push(ends.free_start);
+        self.path.extend_from_slice(&self.toward_failed[at + 1..]);
+        if !self.scene.path_free(&self.path[keep_from..]) {
+            self.path.truncate(keep_from);
+            return false;
+        }
+        self.toward_failed_plans += 1;
         true
     }
 
@@ -219,6 +271,69 @@ impl ErrtPlanner {
             }
         }
     }
+}
+
+/// How much further than the clearance a way round a robot first passes it, millimetres: the
+/// corner cutting after it takes the path in to the clearance.
+const DETOUR_SLACK_MM: f64 = 10.0;
+
+/// The way round when one robot alone is in the way of the straight segment from `start` to `goal`:
+/// one waypoint beside it, on the side it sticks out of the less first, far enough out that both
+/// legs pass it; written to `out` as `[start, waypoint, goal]` if both legs are free. Most blocked
+/// segments in a match are blocked by one robot, and two segment checks answer them where a tree
+/// search took 30 to 150 extensions.
+fn detour_into(scene: &Scene, start: Point2Mm, goal: Point2Mm, out: &mut Vec<Point2Mm>) -> bool {
+    let (dx, dy) = (goal.x_mm - start.x_mm, goal.y_mm - start.y_mm);
+    let len = libm::sqrt(dx * dx + dy * dy);
+    if len < 1e-6 {
+        return false;
+    }
+    let (ux, uy) = (dx / len, dy / len);
+    // Across the segment and along it, from the start.
+    let across = |p: Point2Mm| (p.x_mm - start.x_mm) * -uy + (p.y_mm - start.y_mm) * ux;
+    let along = |p: Point2Mm| (p.x_mm - start.x_mm) * ux + (p.y_mm - start.y_mm) * uy;
+    let Some(c) = scene.lone_blocker(start, goal) else { return false };
+    let at = (0.5 * (along(c.a) + along(c.b))).clamp(0.0, len);
+    let legs = [at.max(1.0), (len - at).max(1.0)];
+    let reach = c.radius_mm + DETOUR_SLACK_MM;
+    // Past the capsule's edge on each side: a leg of length l rising to height h passes a point at
+    // height e below its end at (h − e)·l/√(l² + h²), so h grows until the sharper leg clears it.
+    let clear_of = |edge: f64, side: f64| {
+        let mut h = edge + side * reach;
+        for _ in 0..3 {
+            let need = legs.iter().map(|l| reach * libm::sqrt(l * l + h * h) / l).fold(0.0, f64::max);
+            h = edge + side * need;
+        }
+        h
+    };
+    let (high, low) = (across(c.a).max(across(c.b)), across(c.a).min(across(c.b)));
+    let (plus, minus) = (clear_of(high, 1.0), clear_of(low, -1.0));
+    let mut tries = [plus, minus];
+    if plus.abs() > minus.abs() {
+        tries.swap(0, 1);
+    }
+    for h in tries {
+        let w = point(start.x_mm + ux * at - uy * h, start.y_mm + uy * at + ux * h);
+        if scene.segment_free(start, w) && scene.segment_free(w, goal) {
+            out.clear();
+            out.extend_from_slice(&[start, w, goal]);
+            return true;
+        }
+    }
+    false
+}
+
+/// The segment of `path` that `p` is on: the nearest one (the latest on ties, the robot moves
+/// forward), if it is within `tolerance_mm`.
+fn nearest_segment(path: &[Point2Mm], p: Point2Mm, tolerance_mm: f64) -> Option<usize> {
+    let mut best = (f64::INFINITY, 0);
+    for (i, w) in path.windows(2).enumerate() {
+        let d = point_segment_distance_sq(p, w[0], w[1]);
+        if d <= best.0 {
+            best = (d, i);
+        }
+    }
+    (best.0 <= tolerance_mm * tolerance_mm).then_some(best.1)
 }
 
 /// The plain RRT, for comparison: uniform samples with the usual 5 % at the goal, fixed steps,
@@ -259,7 +374,7 @@ impl RrtPlanner {
         if path.len() == 1 {
             path.push(path[0]); // no step possible: stay
         }
-        Plan { path, reached_goal: reached, goal_moved: ends.goal_moved, reused: false, iterations }
+        Plan { path, reached_goal: reached, goal_moved: ends.goal_moved, reused: false, detoured: false, iterations }
     }
 }
 
@@ -461,15 +576,9 @@ mod tests {
         assert!(!fourth.reused, "the goal moved 900 mm");
     }
 
-    /// A goal walled in by robots takes the whole budget once; asked again, it gets the retry
-    /// budget; once a goal has been reached, the whole budget again.
-    #[test]
-    fn a_goal_given_up_on_is_retried_with_a_smaller_budget() {
-        let field = FieldGeometry::division_b();
-        let config = ErrtConfig::default();
-        let mut planner = ErrtPlanner::new(field, config.clone(), 3, 0);
-        let centre = point(1500.0, 0.0);
-        let ring: Vec<Obstacle> = (0..16)
+    /// Robots in a ring round `centre`, too close together for a robot to pass between them.
+    fn ring(centre: Point2Mm) -> Vec<Obstacle> {
+        (0..16)
             .map(|k| {
                 let a = std::f64::consts::TAU * f64::from(k) / 16.0;
                 Obstacle {
@@ -480,16 +589,87 @@ mod tests {
                     radius_mm: 90.0,
                 }
             })
-            .collect();
+            .collect()
+    }
+
+    /// A goal walled in by robots takes the whole budget once; asked again (moved on), it gets the
+    /// retry budget; once a goal has been reached, the whole budget again.
+    #[test]
+    fn a_goal_given_up_on_is_retried_with_a_smaller_budget() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let mut planner = ErrtPlanner::new(field, config.clone(), 3, 0);
+        let centre = point(1500.0, 0.0);
+        let ring = ring(centre);
         let start = point(-1500.0, 0.0);
         let first = planner.plan(&PlanRequest::new(start, centre, &ring));
         assert!(!first.reached_goal && first.iterations == config.max_iterations, "{first:?}");
-        let again = planner.plan(&PlanRequest::new(start, point(1550.0, 0.0), &ring));
+        let again = planner.plan(&PlanRequest::new(start, point(1600.0, 0.0), &ring));
         assert!(!again.reached_goal && again.iterations == config.retry_iterations, "{again:?}");
         let reached = planner.plan(&PlanRequest::new(start, point(1500.0, 0.0), &wall()));
         assert!(reached.reached_goal && reached.iterations > 0, "{reached:?}");
         let back = planner.plan(&PlanRequest::new(start, centre, &ring));
         assert_eq!(back.iterations, config.max_iterations, "after a goal reached, the whole budget again");
+    }
+
+    /// Asked for a goal out of reach again and again, the planner follows the way its search found
+    /// for a few plans, then searches again (with the retry budget); a goal that moved on is searched
+    /// for at once.
+    #[test]
+    fn the_way_towards_a_goal_out_of_reach_is_followed_before_searching_again() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let mut planner = ErrtPlanner::new(field.clone(), config.clone(), 4, 0);
+        let centre = point(1500.0, 0.0);
+        let ring = ring(centre);
+        let start = point(-1500.0, 0.0);
+        let first = planner.plan(&PlanRequest::new(start, centre, &ring));
+        assert!(!first.reached_goal && first.iterations == config.max_iterations, "{first:?}");
+        for k in 0..FOLLOW_FAILED_PLANS {
+            // The goal jitters by a few millimetres, as a spot worked out from tracked robots does.
+            let goal = point(centre.x_mm + f64::from(k % 2) * 3.0, centre.y_mm);
+            let follow = planner.plan(&PlanRequest::new(start, goal, &ring));
+            assert!(follow.reused && !follow.reached_goal && follow.iterations == 0, "plan {k}: {follow:?}");
+            assert_eq!(follow.path, first.path, "plan {k}");
+        }
+        let retry = planner.plan(&PlanRequest::new(start, centre, &ring));
+        assert!(!retry.reused && retry.iterations == config.retry_iterations, "{retry:?}");
+        let moved = planner.plan(&PlanRequest::new(start, point(1600.0, 0.0), &ring));
+        assert!(!moved.reused && moved.iterations == config.retry_iterations, "{moved:?}");
+        // A way that a robot now stands on is not followed.
+        let mut blocked = ring.clone();
+        let on_the_way = moved.path[moved.path.len() / 2];
+        blocked.push(Obstacle { x_mm: on_the_way.x_mm, y_mm: on_the_way.y_mm, ..ring[0] });
+        let around = planner.plan(&PlanRequest::new(start, point(1600.0, 0.0), &blocked));
+        assert!(!around.reused && around.iterations > 0, "{around:?}");
+        assert!(Scene::new(&field, &config, &PlanRequest::new(start, centre, &blocked)).path_free(&around.path));
+    }
+
+    /// One robot in the way of the straight line is passed by a way round it, without a tree search,
+    /// within a few per cent of the shortest way, on whichever side it sticks out of the less; two
+    /// robots in the way are left to the search.
+    #[test]
+    fn one_robot_in_the_way_is_passed_without_a_search() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let (start, goal) = (point(-1500.0, 0.0), point(1500.0, 0.0));
+        for (y_mm, vy_mm_per_s, side) in [(60.0, 0.0, -1.0), (-60.0, 0.0, 1.0), (0.0, 800.0, -1.0), (-150.0, 0.0, 1.0)]
+        {
+            let obstacles = [Obstacle { x_mm: 200.0, y_mm, vx_mm_per_s: 0.0, vy_mm_per_s, radius_mm: 90.0 }];
+            let req = PlanRequest::new(start, goal, &obstacles);
+            let plan = ErrtPlanner::new(field.clone(), config.clone(), 6, 0).plan(&req);
+            assert!(plan.detoured && plan.reached_goal && plan.iterations == 0, "{plan:?}");
+            assert!(Scene::new(&field, &config, &req).path_free(&plan.path), "{plan:?}");
+            let best = path_length_mm(&optimal_path(&field, &config, &req).unwrap());
+            assert!(plan.length_mm() <= best * 1.02, "obstacle at y {y_mm}: {} against {best}", plan.length_mm());
+            assert!(plan.path.iter().all(|p| p.y_mm * side >= 0.0), "obstacle at y {y_mm}: {:?}", plan.path);
+        }
+        let two = [
+            Obstacle { x_mm: -300.0, y_mm: 0.0, vx_mm_per_s: 0.0, vy_mm_per_s: 0.0, radius_mm: 90.0 },
+            Obstacle { x_mm: 300.0, y_mm: 100.0, vx_mm_per_s: 0.0, vy_mm_per_s: 0.0, radius_mm: 90.0 },
+        ];
+        let plan = ErrtPlanner::new(field, config, 6, 0).plan(&PlanRequest::new(start, goal, &two));
+        assert!(!plan.detoured && plan.reached_goal && plan.iterations > 0, "{plan:?}");
     }
 
     /// A start inside a robot first leaves it the shortest way; a goal inside one becomes the

@@ -4,7 +4,10 @@
 //! Planning for Robot Navigation", 2002): an RRT whose samples are drawn
 //! towards the goal, towards waypoints of earlier plans (a cache), or
 //! uniformly, with the previous path kept while it stays free and the goal
-//! stays put, and every new path smoothed by greedy shortcutting. One
+//! stays put, and every new path smoothed by greedy shortcutting. Before the
+//! tree, two cheaper answers: one robot alone in the way of the straight line
+//! is passed by one waypoint beside it, and the way a search that gave up
+//! found towards a goal that stays is followed for a few plans. One
 //! planner per robot, seeded by the caller (stream = robot id), so a run is
 //! reproduced exactly. [`RrtPlanner`] is the plain RRT it improves on, and
 //! [`optimal_path`] the exact shortest path (a visibility graph with A*)
@@ -106,6 +109,8 @@ pub struct Plan {
     pub goal_moved: bool,
     /// Whether the previous path was kept (trimmed to the start) instead of planning anew.
     pub reused: bool,
+    /// Whether the path goes round the one robot in the way, without a tree search.
+    pub detoured: bool,
     /// Tree extensions tried (0 for a straight line or a reused path).
     pub iterations: u32,
 }

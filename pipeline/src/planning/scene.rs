@@ -200,6 +200,13 @@ impl Scene {
         self.rects.iter().all(|r| !(r.overlaps(&bbox) && r.blocks_segment(a, b)))
     }
 
+    /// The one robot whose capsule the segment from `a` to `b` passes through, if exactly one does.
+    pub(crate) fn lone_blocker(&self, a: Point2Mm, b: Point2Mm) -> Option<&Capsule> {
+        let mut blocking = self.capsules.iter().filter(|c| segment_distance_sq(a, b, c.a, c.b) < c.radius_sq);
+        let first = blocking.next()?;
+        blocking.next().is_none().then_some(first)
+    }
+
     /// Whether every segment of `path` is free (a path of one point: whether that point is).
     pub fn path_free(&self, path: &[Point2Mm]) -> bool {
         match path {
