@@ -1,6 +1,6 @@
 //! ERRT and the plain RRT it is compared with.
 
-use super::scene::{Scene, point_segment_distance_sq};
+use super::scene::{Scene, point_segment_distance_sq, segment_distance_sq};
 use super::tree::{SearchParams, Tree, search};
 use super::{ErrtConfig, Plan, PlanRequest, distance_sq, point};
 use crate::{FieldGeometry, Point2Mm, SeededRng};
@@ -54,8 +54,9 @@ fn sanitise(p: Point2Mm) -> Point2Mm {
 ///
 /// Each plan tries, in order: the straight segment; the previous path, trimmed to where the robot
 /// now is, if the goal moved less than [`ErrtConfig::reuse_goal_tolerance_mm`] and it is still free;
-/// the same for the way a search that gave up found towards a goal that stays, for a few plans; a
-/// tree search whose samples go to the goal, to cached waypoints of earlier paths, or anywhere (with
+/// when one robot alone blocks the straight segment, one waypoint beside it; the way a search that
+/// gave up found, trimmed the same way, for a few plans while its goal stays; a tree search whose
+/// samples go to the goal, to cached waypoints of earlier paths, or anywhere (with
 /// [`ErrtConfig::retry_iterations`] only, for a goal near one the last search gave up on), after which
 /// the path's tree nodes join the cache and the path is smoothed. All buffers are kept, so a plan
 /// allocates only the path it returns.
@@ -71,8 +72,8 @@ pub struct ErrtPlanner {
     previous_goal: Option<Point2Mm>,
     /// The goal the last search gave up on, if it did.
     failed_goal: Option<Point2Mm>,
-    /// The way that search found (to the tree node nearest its goal) and the goal it was for, while
-    /// it may be followed.
+    /// The way the last search that gave up found (smoothed, to the tree node nearest its goal) and
+    /// the goal it was for, until a plan reaches its goal.
     toward_failed: Vec<Point2Mm>,
     toward_failed_goal: Option<Point2Mm>,
     /// Plans that followed `toward_failed` since the search that found it.
@@ -148,12 +149,12 @@ impl ErrtPlanner {
             self.path.push(ends.goal);
         } else if self.reuse(&ends) {
             plan.reused = true;
-        } else if self.follow_failed(&ends) {
-            plan.reused = true;
-            plan.reached_goal = false;
         } else if detour_into(&self.scene, ends.free_start, ends.goal, &mut self.raw) {
             plan.detoured = true;
             smooth_into(&self.scene, &self.raw, &mut self.path);
+        } else if self.follow_failed(&ends) {
+            plan.reused = true;
+            plan.reached_goal = false;
         } else {
             let retrying = self
                 .failed_goal
@@ -181,7 +182,6 @@ impl ErrtPlanner {
             smooth_into(&self.scene, &self.raw, &mut self.path);
             if reached {
                 self.remember_waypoints();
-                self.toward_failed_goal = None;
             } else {
                 self.toward_failed.clear();
                 self.toward_failed.extend_from_slice(&self.path[prefix_len..]);
@@ -191,6 +191,9 @@ impl ErrtPlanner {
         }
         if self.path.len() == 1 {
             self.path.push(self.path[0]); // no step possible: stay
+        }
+        if plan.reached_goal {
+            self.toward_failed_goal = None; // whichever way it was reached
         }
         self.failed_goal = (!plan.reached_goal).then_some(ends.goal);
         self.previous.clear();
@@ -276,12 +279,14 @@ impl ErrtPlanner {
 /// How much further than the clearance a way round a robot first passes it, millimetres: the
 /// corner cutting after it takes the path in to the clearance.
 const DETOUR_SLACK_MM: f64 = 10.0;
+/// Heights tried for the waypoint on each side, a quarter of the robot's reach apart.
+const DETOUR_HEIGHTS: u32 = 12;
 
-/// The way round when one robot alone is in the way of the straight segment from `start` to `goal`:
-/// one waypoint beside it, on the side it sticks out of the less first, far enough out that both
-/// legs pass it; written to `out` as `[start, waypoint, goal]` if both legs are free. Most blocked
-/// segments in a match are blocked by one robot, and two segment checks answer them where a tree
-/// search took 30 to 150 extensions.
+/// The way round when one robot alone (of the robots) is in the way of the straight segment from
+/// `start` to `goal`: one waypoint beside it, on the side it sticks out of the less first, as low as
+/// keeps both legs clear of it; written to `out` as `[start, waypoint, goal]` if both legs are free
+/// of everything. Most blocked segments in a match are blocked by one robot, and a scan of the
+/// robots and a few distance checks answer them where a tree search took 30 to 150 extensions.
 fn detour_into(scene: &Scene, start: Point2Mm, goal: Point2Mm, out: &mut Vec<Point2Mm>) -> bool {
     let (dx, dy) = (goal.x_mm - start.x_mm, goal.y_mm - start.y_mm);
     let len = libm::sqrt(dx * dx + dy * dy);
@@ -294,26 +299,23 @@ fn detour_into(scene: &Scene, start: Point2Mm, goal: Point2Mm, out: &mut Vec<Poi
     let along = |p: Point2Mm| (p.x_mm - start.x_mm) * ux + (p.y_mm - start.y_mm) * uy;
     let Some(c) = scene.lone_blocker(start, goal) else { return false };
     let at = (0.5 * (along(c.a) + along(c.b))).clamp(0.0, len);
-    let legs = [at.max(1.0), (len - at).max(1.0)];
+    let waypoint = |h: f64| point(start.x_mm + ux * at - uy * h, start.y_mm + uy * at + ux * h);
     let reach = c.radius_mm + DETOUR_SLACK_MM;
-    // Past the capsule's edge on each side: a leg of length l rising to height h passes a point at
-    // height e below its end at (h − e)·l/√(l² + h²), so h grows until the sharper leg clears it.
-    let clear_of = |edge: f64, side: f64| {
-        let mut h = edge + side * reach;
-        for _ in 0..3 {
-            let need = legs.iter().map(|l| reach * libm::sqrt(l * l + h * h) / l).fold(0.0, f64::max);
-            h = edge + side * need;
-        }
-        h
+    let clear = |w: Point2Mm| {
+        segment_distance_sq(start, w, c.a, c.b) >= reach * reach
+            && segment_distance_sq(w, goal, c.a, c.b) >= reach * reach
+    };
+    // From just past the robot's edge on that side (its swept axis, grown by the reach) outwards.
+    let height = |edge: f64, side: f64| {
+        (0..DETOUR_HEIGHTS).map(|k| edge + side * reach * (1.0 + 0.25 * f64::from(k))).find(|h| clear(waypoint(*h)))
     };
     let (high, low) = (across(c.a).max(across(c.b)), across(c.a).min(across(c.b)));
-    let (plus, minus) = (clear_of(high, 1.0), clear_of(low, -1.0));
-    let mut tries = [plus, minus];
-    if plus.abs() > minus.abs() {
+    let mut tries = [height(high, 1.0), height(low, -1.0)];
+    if tries[0].map_or(f64::INFINITY, f64::abs) > tries[1].map_or(f64::INFINITY, f64::abs) {
         tries.swap(0, 1);
     }
-    for h in tries {
-        let w = point(start.x_mm + ux * at - uy * h, start.y_mm + uy * at + ux * h);
+    for h in tries.into_iter().flatten() {
+        let w = waypoint(h);
         if scene.segment_free(start, w) && scene.segment_free(w, goal) {
             out.clear();
             out.extend_from_slice(&[start, w, goal]);
@@ -612,6 +614,20 @@ mod tests {
         assert_eq!(back.iterations, config.max_iterations, "after a goal reached, the whole budget again");
     }
 
+    /// The point `d_mm` along `path` (its end, past it).
+    fn point_along(path: &[Point2Mm], d_mm: f64) -> Point2Mm {
+        let mut left = d_mm;
+        for w in path.windows(2) {
+            let len = distance_mm(w[0], w[1]);
+            if left <= len {
+                let t = left / len;
+                return point(w[0].x_mm + (w[1].x_mm - w[0].x_mm) * t, w[0].y_mm + (w[1].y_mm - w[0].y_mm) * t);
+            }
+            left -= len;
+        }
+        path[path.len() - 1]
+    }
+
     /// Asked for a goal out of reach again and again, the planner follows the way its search found
     /// for a few plans, then searches again (with the retry budget); a goal that moved on is searched
     /// for at once.
@@ -625,24 +641,52 @@ mod tests {
         let start = point(-1500.0, 0.0);
         let first = planner.plan(&PlanRequest::new(start, centre, &ring));
         assert!(!first.reached_goal && first.iterations == config.max_iterations, "{first:?}");
+        let mut at = start;
         for k in 0..FOLLOW_FAILED_PLANS {
-            // The goal jitters by a few millimetres, as a spot worked out from tracked robots does.
+            // The robot moves on along the way, the goal jitters by a few millimetres (as a spot
+            // worked out from tracked robots does).
+            at = point_along(&first.path, 40.0 * f64::from(k + 1));
             let goal = point(centre.x_mm + f64::from(k % 2) * 3.0, centre.y_mm);
-            let follow = planner.plan(&PlanRequest::new(start, goal, &ring));
+            let req = PlanRequest::new(at, goal, &ring);
+            let follow = planner.plan(&req);
             assert!(follow.reused && !follow.reached_goal && follow.iterations == 0, "plan {k}: {follow:?}");
-            assert_eq!(follow.path, first.path, "plan {k}");
+            assert_eq!(follow.path[0], at, "plan {k}");
+            assert!(first.path.ends_with(&follow.path[1..]), "plan {k}: the rest of the way, {follow:?}");
+            assert!(Scene::new(&field, &config, &req).path_free(&follow.path), "plan {k}");
         }
-        let retry = planner.plan(&PlanRequest::new(start, centre, &ring));
+        let retry = planner.plan(&PlanRequest::new(at, centre, &ring));
         assert!(!retry.reused && retry.iterations == config.retry_iterations, "{retry:?}");
-        let moved = planner.plan(&PlanRequest::new(start, point(1600.0, 0.0), &ring));
+        let moved = planner.plan(&PlanRequest::new(at, point(1600.0, 0.0), &ring));
         assert!(!moved.reused && moved.iterations == config.retry_iterations, "{moved:?}");
         // A way that a robot now stands on is not followed.
         let mut blocked = ring.clone();
         let on_the_way = moved.path[moved.path.len() / 2];
         blocked.push(Obstacle { x_mm: on_the_way.x_mm, y_mm: on_the_way.y_mm, ..ring[0] });
-        let around = planner.plan(&PlanRequest::new(start, point(1600.0, 0.0), &blocked));
+        let around = planner.plan(&PlanRequest::new(at, point(1600.0, 0.0), &blocked));
         assert!(!around.reused && around.iterations > 0, "{around:?}");
-        assert!(Scene::new(&field, &config, &PlanRequest::new(start, centre, &blocked)).path_free(&around.path));
+        assert!(Scene::new(&field, &config, &PlanRequest::new(at, centre, &blocked)).path_free(&around.path));
+    }
+
+    /// A way a failed search found is given up as soon as the goal can be reached: round a lone robot
+    /// at once, and after the goal was reached once, never followed again.
+    #[test]
+    fn a_failed_way_gives_way_to_a_goal_in_reach() {
+        let field = FieldGeometry::division_b();
+        let config = ErrtConfig::default();
+        let centre = point(1500.0, 0.0);
+        let start = point(-1500.0, 0.0);
+        // The ring open but for the robot on the straight line (at angle π).
+        let open: Vec<Obstacle> = ring(centre).into_iter().filter(|o| o.x_mm < 1200.0 && o.y_mm.abs() < 1.0).collect();
+        assert_eq!(open.len(), 1);
+        let mut planner = ErrtPlanner::new(field.clone(), config.clone(), 4, 0);
+        assert!(!planner.plan(&PlanRequest::new(start, centre, &ring(centre))).reached_goal);
+        let round = planner.plan(&PlanRequest::new(start, centre, &open));
+        assert!(round.detoured && round.reached_goal, "{round:?}");
+        let mut planner = ErrtPlanner::new(field, config, 4, 0);
+        assert!(!planner.plan(&PlanRequest::new(start, centre, &ring(centre))).reached_goal);
+        assert!(planner.plan(&PlanRequest::new(start, centre, &[])).reached_goal, "straight, once the ring is gone");
+        let again = planner.plan(&PlanRequest::new(start, centre, &ring(centre)));
+        assert!(!again.reused && again.iterations > 0, "the old way is not followed again: {again:?}");
     }
 
     /// One robot in the way of the straight line is passed by a way round it, without a tree search,
@@ -653,9 +697,17 @@ mod tests {
         let field = FieldGeometry::division_b();
         let config = ErrtConfig::default();
         let (start, goal) = (point(-1500.0, 0.0), point(1500.0, 0.0));
-        for (y_mm, vy_mm_per_s, side) in [(60.0, 0.0, -1.0), (-60.0, 0.0, 1.0), (0.0, 800.0, -1.0), (-150.0, 0.0, 1.0)]
-        {
-            let obstacles = [Obstacle { x_mm: 200.0, y_mm, vx_mm_per_s: 0.0, vy_mm_per_s, radius_mm: 90.0 }];
+        // (y, vx, vy of the robot in the way; the side of the line the way round must keep to)
+        let cases = [
+            (60.0, 0.0, 0.0, -1.0),
+            (-60.0, 0.0, 0.0, 1.0),
+            (0.0, 0.0, 800.0, -1.0),
+            (-150.0, 0.0, 0.0, 1.0),
+            (40.0, 2000.0, 0.0, -1.0),
+            (40.0, -2000.0, 0.0, -1.0),
+        ];
+        for (y_mm, vx_mm_per_s, vy_mm_per_s, side) in cases {
+            let obstacles = [Obstacle { x_mm: 200.0, y_mm, vx_mm_per_s, vy_mm_per_s, radius_mm: 90.0 }];
             let req = PlanRequest::new(start, goal, &obstacles);
             let plan = ErrtPlanner::new(field.clone(), config.clone(), 6, 0).plan(&req);
             assert!(plan.detoured && plan.reached_goal && plan.iterations == 0, "{plan:?}");
@@ -668,8 +720,18 @@ mod tests {
             Obstacle { x_mm: -300.0, y_mm: 0.0, vx_mm_per_s: 0.0, vy_mm_per_s: 0.0, radius_mm: 90.0 },
             Obstacle { x_mm: 300.0, y_mm: 100.0, vx_mm_per_s: 0.0, vy_mm_per_s: 0.0, radius_mm: 90.0 },
         ];
-        let plan = ErrtPlanner::new(field, config, 6, 0).plan(&PlanRequest::new(start, goal, &two));
+        let plan = ErrtPlanner::new(field.clone(), config.clone(), 6, 0).plan(&PlanRequest::new(start, goal, &two));
         assert!(!plan.detoured && plan.reached_goal && plan.iterations > 0, "{plan:?}");
+        // A start inside another robot: out of it first, then round the one in the way.
+        let pinned = [
+            Obstacle { x_mm: -1550.0, y_mm: 0.0, vx_mm_per_s: 0.0, vy_mm_per_s: 0.0, radius_mm: 90.0 },
+            Obstacle { x_mm: 200.0, y_mm: 60.0, vx_mm_per_s: 0.0, vy_mm_per_s: 0.0, radius_mm: 90.0 },
+        ];
+        let req = PlanRequest::new(start, goal, &pinned);
+        let plan = ErrtPlanner::new(field.clone(), config.clone(), 6, 0).plan(&req);
+        assert!(plan.detoured && plan.reached_goal, "{plan:?}");
+        assert_eq!(plan.path[0], start);
+        assert!(Scene::new(&field, &config, &req).path_free(&plan.path[1..]), "{plan:?}");
     }
 
     /// A start inside a robot first leaves it the shortest way; a goal inside one becomes the

@@ -107,11 +107,12 @@ pub struct Plan {
     pub reached_goal: bool,
     /// Whether the goal was inside an obstacle and the path ends at the nearest free point instead.
     pub goal_moved: bool,
-    /// Whether the previous path was kept (trimmed to the start) instead of planning anew.
+    /// Whether the previous path, or the way the last search that gave up found, was kept (trimmed
+    /// to the start) instead of planning anew.
     pub reused: bool,
     /// Whether the path goes round the one robot in the way, without a tree search.
     pub detoured: bool,
-    /// Tree extensions tried (0 for a straight line or a reused path).
+    /// Tree extensions tried (0 for a straight line, a reused path or a way round one robot).
     pub iterations: u32,
 }
 

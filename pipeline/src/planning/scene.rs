@@ -200,9 +200,19 @@ impl Scene {
         self.rects.iter().all(|r| !(r.overlaps(&bbox) && r.blocks_segment(a, b)))
     }
 
-    /// The one robot whose capsule the segment from `a` to `b` passes through, if exactly one does.
+    /// The one robot whose capsule the segment from `a` to `b` passes through, if exactly one does
+    /// (walls, goals and areas are not asked).
     pub(crate) fn lone_blocker(&self, a: Point2Mm, b: Point2Mm) -> Option<&Capsule> {
-        let mut blocking = self.capsules.iter().filter(|c| segment_distance_sq(a, b, c.a, c.b) < c.radius_sq);
+        let bbox = Rect {
+            min_x_mm: a.x_mm.min(b.x_mm),
+            min_y_mm: a.y_mm.min(b.y_mm),
+            max_x_mm: a.x_mm.max(b.x_mm),
+            max_y_mm: a.y_mm.max(b.y_mm),
+        };
+        let mut blocking = self
+            .capsules
+            .iter()
+            .filter(|c| c.bbox.overlaps(&bbox) && segment_distance_sq(a, b, c.a, c.b) < c.radius_sq);
         let first = blocking.next()?;
         blocking.next().is_none().then_some(first)
     }
