@@ -213,19 +213,8 @@ impl ErrtPlanner {
         if self.previous.len() < 2 || distance_sq(previous_goal, ends.goal) > tol * tol {
             return false;
         }
-        let Some(at) = nearest_segment(&self.previous, ends.free_start, self.config.reuse_start_tolerance_mm) else {
-            return false;
-        };
-        let keep_from = self.path.len();
-        self.path.push(ends.free_start);
-        let last = self.previous.len() - 1;
-        self.path.extend_from_slice(&self.previous[at + 1..last]);
-        self.path.push(ends.goal);
-        if !self.scene.path_free(&self.path[keep_from..]) {
-            self.path.truncate(keep_from);
-            return false;
-        }
-        true
+        let tol = self.config.reuse_start_tolerance_mm;
+        trimmed_into(&self.scene, &self.previous, ends.free_start, Some(ends.goal), tol, &mut self.path)
     }
 
     /// Puts the way the last search that gave up found, trimmed to the robot, into `self.path` when it
@@ -241,19 +230,10 @@ impl ErrtPlanner {
         {
             return false;
         }
-        let Some(at) = nearest_segment(&self.toward_failed, ends.free_start, self.config.reuse_start_tolerance_mm)
-        else {
-            return false;
-        };
-        let keep_from = self.path.len();
-        self.path.push(ends.free_start);
-        self.path.extend_from_slice(&self.toward_failed[at + 1..]);
-        if !self.scene.path_free(&self.path[keep_from..]) {
-            self.path.truncate(keep_from);
-            return false;
-        }
-        self.toward_failed_plans += 1;
-        true
+        let tol = self.config.reuse_start_tolerance_mm;
+        let followed = trimmed_into(&self.scene, &self.toward_failed, ends.free_start, None, tol, &mut self.path);
+        self.toward_failed_plans += u32::from(followed);
+        followed
     }
 
     /// The tree nodes of the new path (before smoothing) go into the cache; a full cache replaces
@@ -323,6 +303,33 @@ fn detour_into(scene: &Scene, start: Point2Mm, goal: Point2Mm, out: &mut Vec<Poi
         }
     }
     false
+}
+
+/// Appends `way` (two points or more) to `path` from where the robot at `start` is on it (within
+/// `tolerance_mm`), its last point replaced by `end` if one is given, and keeps it if it is free.
+fn trimmed_into(
+    scene: &Scene,
+    way: &[Point2Mm],
+    start: Point2Mm,
+    end: Option<Point2Mm>,
+    tolerance_mm: f64,
+    path: &mut Vec<Point2Mm>,
+) -> bool {
+    let Some(at) = nearest_segment(way, start, tolerance_mm) else { return false };
+    let keep_from = path.len();
+    path.push(start);
+    match end {
+        Some(end) => {
+            path.extend_from_slice(&way[at + 1..way.len() - 1]);
+            path.push(end);
+        }
+        None => path.extend_from_slice(&way[at + 1..]),
+    }
+    if !scene.path_free(&path[keep_from..]) {
+        path.truncate(keep_from);
+        return false;
+    }
+    true
 }
 
 /// The segment of `path` that `p` is on: the nearest one (the latest on ties, the robot moves
