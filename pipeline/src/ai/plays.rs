@@ -833,13 +833,7 @@ fn assign(ctx: &Ctx, mem: &Memory, robots: &[u8], roles: &[Role]) -> Vec<(u8, Ro
     let mut best: Vec<usize> = (0..n).collect();
     if robots.len() <= 7 && roles.len() <= 7 {
         let mut best_cost = f64::INFINITY;
-        permute(&mut order, 0, n, &mut |perm| {
-            let c: f64 = (0..n).map(|i| cost(i, perm[i])).sum();
-            if c < best_cost - 1e-9 {
-                best_cost = c;
-                best.copy_from_slice(&perm[..n]);
-            }
-        });
+        cheapest(&mut order, 0, n, -0.0, &cost, &mut best, &mut best_cost);
     } else {
         let mut free: Vec<usize> = (0..roles.len()).collect();
         best.clear();
@@ -856,15 +850,34 @@ fn assign(ctx: &Ctx, mem: &Memory, robots: &[u8], roles: &[Role]) -> Vec<(u8, Ro
     (0..n).map(|i| (robots[i], roles[best[i]])).collect()
 }
 
-/// Calls `visit` with every ordering of the first `n` places of `items` (the rest in any order).
-fn permute(items: &mut [usize], k: usize, n: usize, visit: &mut impl FnMut(&[usize])) {
+/// The order of the first `n` places of `items` (role indices, the robots' in turn) of least total
+/// `cost`, into `best`; of orders within 1e-9 of each other the first met. Orders are met as
+/// swapping each place with each later one in turn gives them, adding the costs place by place from
+/// `spent` (the sum so far). A start that already costs as much as the best is not gone on with:
+/// costs are never negative, so the places after it cannot bring the sum down, and the orders left
+/// are met as they would have been.
+fn cheapest(
+    items: &mut [usize],
+    k: usize,
+    n: usize,
+    spent: f64,
+    cost: &impl Fn(usize, usize) -> f64,
+    best: &mut [usize],
+    best_cost: &mut f64,
+) {
     if k == n {
-        visit(items);
+        if spent < *best_cost - 1e-9 {
+            *best_cost = spent;
+            best.copy_from_slice(&items[..n]);
+        }
+        return;
+    }
+    if spent >= *best_cost - 1e-9 {
         return;
     }
     for i in k..items.len() {
         items.swap(k, i);
-        permute(items, k + 1, n, visit);
+        cheapest(items, k + 1, n, spent + cost(k, items[k]), cost, best, best_cost);
         items.swap(k, i);
     }
 }
@@ -980,6 +993,47 @@ mod tests {
     use crate::ai::{AiConfig, Body};
     use crate::rng::SeededRng;
     use crate::{FieldGeometry, Team};
+
+    /// Every order of the first `n` places, as swapping each place with each later one gives them.
+    fn every_order(items: &mut [usize], k: usize, n: usize, visit: &mut impl FnMut(&[usize])) {
+        if k == n {
+            visit(items);
+            return;
+        }
+        for i in k..items.len() {
+            items.swap(k, i);
+            every_order(items, k + 1, n, visit);
+            items.swap(k, i);
+        }
+    }
+
+    proptest::proptest! {
+        /// The pruned search picks the very order the exhaustive one does, ties (costs in steps of
+        /// 0.1, and many equal) and unequal team sizes included, at the same total to the bit.
+        #[test]
+        fn the_cheapest_order_is_the_one_every_order_would_give(
+            robots in 0usize..=7,
+            roles in 0usize..=7,
+            steps in proptest::collection::vec(0u8..6, 49),
+        ) {
+            let n = robots.min(roles);
+            let cost = |i: usize, role: usize| f64::from(steps[i * 7 + role]) * 0.1;
+            let mut want = (0..n).collect::<Vec<_>>();
+            let mut want_cost = f64::INFINITY;
+            every_order(&mut (0..roles).collect::<Vec<_>>(), 0, n, &mut |perm| {
+                let c: f64 = (0..n).map(|i| cost(i, perm[i])).sum();
+                if c < want_cost - 1e-9 {
+                    want_cost = c;
+                    want.copy_from_slice(&perm[..n]);
+                }
+            });
+            let mut got = (0..n).collect::<Vec<_>>();
+            let mut got_cost = f64::INFINITY;
+            cheapest(&mut (0..roles).collect::<Vec<_>>(), 0, n, -0.0, &cost, &mut got, &mut got_cost);
+            proptest::prop_assert_eq!(&got, &want);
+            proptest::prop_assert_eq!(got_cost.to_bits(), want_cost.to_bits());
+        }
+    }
 
     /// The spots as first written: every spot scored in full, sorted, then taken in order.
     fn receive_spots_by_full_sort(ctx: &Ctx, mem: &Memory, count: usize) -> Vec<(Vec2, f64)> {

@@ -251,6 +251,40 @@ impl Modes {
     }
 }
 
+/// The IMM's interaction and prediction: each model starts from the mixture of all weighted by the
+/// chance of having switched into it over `dt_s` (`switch`), then is carried by its own motion; `sigmas` the
+/// quiet and the manoeuvring model's acceleration noise; `shift` the control shift of (position,
+/// velocity).
+fn mix_and_predict(m: &Modes, wrap: bool, dt_s: f64, switch: &Switch, sigmas: [f64; 2], shift: Vector2<f64>) -> Modes {
+    let mut out =
+        Modes { x: [Vector3::zeros(); MODELS], p: [Matrix3::zeros(); MODELS], mu: [0.0; MODELS], setup: m.setup };
+    // Model j reads column j of `switch` and writes its own entries of `out`: an index serves both.
+    #[allow(clippy::needless_range_loop)]
+    for j in 0..MODELS {
+        if j == RAMP && !m.ramps() {
+            out.x[j] = m.x[j];
+            out.p[j] = m.p[j];
+            continue;
+        }
+        let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
+        let c: f64 = into_j.iter().sum();
+        let w = if c > 0.0 { into_j.map(|v| v / c) } else { [1.0 / MODELS as f64; MODELS] };
+        let (x0, p0) = m.mixture(&w, wrap);
+        let motion = match j {
+            QUIET => constant_velocity_dropping_acceleration(dt_s, sigmas[0], m.setup.unknown_accel_sigma),
+            RAMP => constant_acceleration(dt_s, m.setup.ramp_jerk_sigma),
+            _ => constant_velocity_dropping_acceleration(dt_s, sigmas[1], m.setup.unknown_accel_sigma),
+        };
+        let prior = motion.predict(&StateAndCovariance::new(x0, p0));
+        out.x[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
+        out.p[j] = *prior.covariance();
+        out.mu[j] = c;
+    }
+    let total: f64 = out.mu.iter().sum();
+    out.mu = if total > 0.0 { out.mu.map(|v| v / total) } else { [1.0 / MODELS as f64; MODELS] };
+    out
+}
+
 /// `a - b`, the position the short way round for an angle.
 fn offset<D: DimName>(a: OVector<f64, D>, b: OVector<f64, D>, wrap: bool) -> OVector<f64, D>
 where
@@ -466,7 +500,9 @@ impl AxisFilter {
     fn predict_modes(&mut self, time_ns: TimeNs, quiet_sigma: Option<f64>, accel_sigma: f64, shift: Vector2<f64>) {
         let dt = seconds_between(self.time_ns, time_ns);
         let model = constant_velocity(dt, accel_sigma);
-        let (x, p, modes) = match self.modes {
+        // The models are read where they live: a copy of them is some 400 bytes, and this runs for
+        // every axis of every detection.
+        let (x, p, next) = match &self.modes {
             None => {
                 let prior = model.predict(&StateAndCovariance::new(self.x, self.p));
                 (prior.state() + shift, *prior.covariance(), None)
@@ -476,15 +512,11 @@ impl AxisFilter {
                 let dt_pos = dt.max(0.0);
                 let switch = match self.switch_of {
                     Some((bits, switch)) if bits == dt_pos.to_bits() => switch,
-                    _ => {
-                        let switch = m.switching(dt_pos);
-                        self.switch_of = Some((dt_pos.to_bits(), switch));
-                        switch
-                    }
+                    _ => m.switching(dt_pos),
                 };
-                let m = self.mix_and_predict(m, dt, &switch, [quiet_sigma, accel_sigma], shift);
-                let (x, p) = m.combined(self.wrap);
-                (x, p, Some(m))
+                let next = mix_and_predict(m, self.wrap, dt, &switch, [quiet_sigma, accel_sigma], shift);
+                let (x, p) = next.combined(self.wrap);
+                (x, p, Some((next, dt_pos.to_bits(), switch)))
             }
         };
         let mut x = x;
@@ -492,13 +524,18 @@ impl AxisFilter {
             x[0] = wrap_angle(x[0]);
         }
         let finite = x.iter().chain(p.iter()).all(|v| v.is_finite())
-            && modes.is_none_or(|m| {
+            && next.as_ref().is_none_or(|(m, _, _)| {
                 m.mu.iter().chain(m.x.iter().flatten()).chain(m.p.iter().flatten()).all(|v| v.is_finite())
             });
+        if let Some((_, bits, switch)) = next {
+            self.switch_of = Some((bits, switch));
+        }
         if finite {
             self.x = x;
             self.p = p;
-            self.modes = modes;
+            if let Some((m, _, _)) = next {
+                self.modes = Some(m);
+            }
             self.time_ns = time_ns;
             if let Some(h) = &mut self.history {
                 h.push(AxisStep {
@@ -511,38 +548,6 @@ impl AxisFilter {
                 });
             }
         }
-    }
-
-    /// The IMM's interaction and prediction: each model starts from the mixture of all weighted by the
-    /// chance of having switched into it over `dt_s` (`switch`), then is carried by its own motion; `sigmas` the
-    /// quiet and the manoeuvring model's acceleration noise; `shift` the control shift of (position,
-    /// velocity).
-    fn mix_and_predict(&self, m: Modes, dt_s: f64, switch: &Switch, sigmas: [f64; 2], shift: Vector2<f64>) -> Modes {
-        let mut out = m;
-        // Model j reads column j of `switch` and writes its own entries of `out`: an index serves both.
-        #[allow(clippy::needless_range_loop)]
-        for j in 0..MODELS {
-            if j == RAMP && !m.ramps() {
-                out.mu[j] = 0.0;
-                continue;
-            }
-            let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
-            let c: f64 = into_j.iter().sum();
-            let w = if c > 0.0 { into_j.map(|v| v / c) } else { [1.0 / MODELS as f64; MODELS] };
-            let (x0, p0) = m.mixture(&w, self.wrap);
-            let motion = match j {
-                QUIET => constant_velocity_dropping_acceleration(dt_s, sigmas[0], m.setup.unknown_accel_sigma),
-                RAMP => constant_acceleration(dt_s, m.setup.ramp_jerk_sigma),
-                _ => constant_velocity_dropping_acceleration(dt_s, sigmas[1], m.setup.unknown_accel_sigma),
-            };
-            let prior = motion.predict(&StateAndCovariance::new(x0, p0));
-            out.x[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
-            out.p[j] = *prior.covariance();
-            out.mu[j] = c;
-        }
-        let total: f64 = out.mu.iter().sum();
-        out.mu = if total > 0.0 { out.mu.map(|v| v / total) } else { [1.0 / MODELS as f64; MODELS] };
-        out
     }
 
     /// Adds variance to the velocity (a kick or a collision: the model no longer holds).
@@ -566,13 +571,13 @@ impl AxisFilter {
         if !z.is_finite() || !sigma.is_finite() || sigma <= 0.0 {
             return Err(FilterRejection::NonFinite);
         }
-        let (mut x, p, modes) = match self.modes {
+        let (mut x, p, modes) = match &self.modes {
             None => {
                 let (x, p) = self.updated(self.x, self.p, z, sigma, CovarianceUpdateMethod::JosephForm)?;
                 (x, p, None)
             }
             Some(m) => {
-                let mut out = m;
+                let mut out = *m;
                 let mut log_l = [f64::NEG_INFINITY; MODELS];
                 for (j, l) in log_l.iter_mut().enumerate() {
                     if m.mu[j] <= 0.0 {
