@@ -246,8 +246,30 @@ impl Modes {
 
     /// The mixture of the models as one (position, velocity) and covariance.
     fn combined(&self, wrap: bool) -> (Vector2<f64>, Matrix2<f64>) {
-        let (x, p) = self.mixture(&self.mu, wrap);
-        (x.fixed_rows::<2>(0).into_owned(), p.fixed_view::<2, 2>(0, 0).into_owned())
+        if wrap {
+            let (x, p) = self.mixture(&self.mu, wrap);
+            return (x.fixed_rows::<2>(0).into_owned(), p.fixed_view::<2, 2>(0, 0).into_owned());
+        }
+        // `mixture`'s sums for the entries kept, and only those (the acceleration's row and column
+        // are dropped): the same operations in the same order, so the same numbers.
+        let mut mean = [0.0; 2];
+        for (wj, xj) in self.mu.iter().zip(&self.x) {
+            for (m, xi) in mean.iter_mut().zip(xj.iter()) {
+                *m += *wj * *xi;
+            }
+        }
+        let mut p = [[0.0; 2]; 2];
+        for ((wj, xj), pj) in self.mu.iter().zip(&self.x).zip(&self.p) {
+            let d = [xj[0] - mean[0], xj[1] - mean[1]];
+            for (r, row) in p.iter_mut().enumerate() {
+                for (c, entry) in row.iter_mut().enumerate() {
+                    *entry += *wj * (pj[(r, c)] + d[r] * d[c]);
+                }
+            }
+        }
+        // As `symmetric_part`: each entry and its mirror added, then halved.
+        let sym = |r: usize, c: usize| (p[c][r] + p[r][c]) * 0.5;
+        (Vector2::new(mean[0], mean[1]), Matrix2::new(sym(0, 0), sym(0, 1), sym(1, 0), sym(1, 1)))
     }
 }
 
@@ -283,6 +305,13 @@ fn mix_and_predict(m: &Modes, wrap: bool, dt_s: f64, switch: &Switch, sigmas: [f
     let total: f64 = out.mu.iter().sum();
     out.mu = if total > 0.0 { out.mu.map(|v| v / total) } else { [1.0 / MODELS as f64; MODELS] };
     out
+}
+
+/// Whether every value is a number and not infinite. Each value is looked at (no early way out), which
+/// lets the compiler check several at once: with every step of every filter asking, that is the
+/// cheaper way, and a value that is not finite is rare.
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |finite, v| finite & v.is_finite())
 }
 
 /// `a - b`, the position the short way round for an angle.
@@ -523,9 +552,12 @@ impl AxisFilter {
         if self.wrap {
             x[0] = wrap_angle(x[0]);
         }
-        let finite = x.iter().chain(p.iter()).all(|v| v.is_finite())
+        let finite = all_finite(x.as_slice())
+            && all_finite(p.as_slice())
             && next.as_ref().is_none_or(|(m, _, _)| {
-                m.mu.iter().chain(m.x.iter().flatten()).chain(m.p.iter().flatten()).all(|v| v.is_finite())
+                all_finite(&m.mu)
+                    && m.x.iter().all(|x| all_finite(x.as_slice()))
+                    && m.p.iter().all(|p| all_finite(p.as_slice()))
             });
         if let Some((_, bits, switch)) = next {
             self.switch_of = Some((bits, switch));
@@ -603,7 +635,7 @@ impl AxisFilter {
                 (x, p, Some(out))
             }
         };
-        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
+        if !(all_finite(x.as_slice()) && all_finite(p.as_slice())) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
             return Err(FilterRejection::Degenerate);
         }
         if self.wrap {
@@ -637,8 +669,13 @@ impl AxisFilter {
         let post = PositionObservation::<D>::new(sigma)
             .update(&StateAndCovariance::new(x, p), &Vector1::new(z), method)
             .map_err(|_| FilterRejection::Degenerate)?;
-        let (x, p) = (post.state().clone(), post.covariance().symmetric_part());
-        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
+        // The forced-symmetric form has made it symmetric already, to the bit (each entry and its
+        // mirror are one sum halved); the others are made so here.
+        let (x, p) = match method {
+            CovarianceUpdateMethod::OptimalKalmanForcedSymmetric => (post.state().clone(), post.covariance().clone()),
+            _ => (post.state().clone(), post.covariance().symmetric_part()),
+        };
+        if !(all_finite(x.as_slice()) && all_finite(p.as_slice())) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
             return Err(FilterRejection::Degenerate);
         }
         Ok((x, p))
