@@ -25,7 +25,8 @@ impl Vec2 {
 
     /// The unit vector at `angle_rad` from the x axis.
     pub fn from_angle(angle_rad: f64) -> Vec2 {
-        Vec2::new(libm::cos(angle_rad), libm::sin(angle_rad))
+        let (s, c) = libm::sincos(angle_rad);
+        Vec2::new(c, s)
     }
 
     /// Length.
@@ -66,7 +67,7 @@ impl Vec2 {
 
     /// Rotated counter-clockwise by `angle_rad`.
     pub fn rotate(self, angle_rad: f64) -> Vec2 {
-        let (s, c) = (libm::sin(angle_rad), libm::cos(angle_rad));
+        let (s, c) = libm::sincos(angle_rad);
         Vec2::new(c * self.x - s * self.y, s * self.x + c * self.y)
     }
 
@@ -148,6 +149,34 @@ pub fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// Sine and cosine taken together (one argument reduction) are the very numbers taken apart, so
+    /// using them together changes no output: any value, the smallest ones (where the two take
+    /// different short cuts) and whole turns included.
+    #[test]
+    fn sine_and_cosine_together_are_those_apart() {
+        let same = |x: f64| {
+            let (s, c) = libm::sincos(x);
+            assert_eq!((s.to_bits(), c.to_bits()), (libm::sin(x).to_bits(), libm::cos(x).to_bits()), "{x:e}");
+        };
+        let mut rng = crate::SeededRng::new(5, 0);
+        for _ in 0..200_000 {
+            same(f64::from_bits(rng.next_u64()));
+            same(rng.uniform(-50.0, 50.0));
+        }
+        for k in -2000..=2000 {
+            same(f64::from(k) * std::f64::consts::FRAC_PI_4);
+        }
+        let mut x = 1e-5;
+        while x > 1e-320 {
+            same(x);
+            same(-x);
+            x *= 0.9;
+        }
+        for x in [0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, f64::MIN_POSITIVE, f64::MAX] {
+            same(x);
+        }
+    }
 
     proptest! {
         /// Wrapping lands in (-π, π] and changes the angle by whole turns only.

@@ -46,7 +46,7 @@ impl SeededRng {
         let u1 = 1.0 - self.unit(); // (0, 1]
         let u2 = self.unit();
         let r = libm::sqrt(-2.0 * libm::log(u1));
-        let (s, c) = (libm::sin(std::f64::consts::TAU * u2), libm::cos(std::f64::consts::TAU * u2));
+        let (s, c) = libm::sincos(std::f64::consts::TAU * u2);
         self.spare_normal = Some(r * s);
         r * c
     }

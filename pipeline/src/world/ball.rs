@@ -38,7 +38,7 @@ pub(super) fn predict(
     if let Some(r) = holder(b, config, robots, tracker) {
         // It rides on the dribbler: where the robot's front will be.
         let reach = config.robot.front_mm + config.ball.radius_mm;
-        let (s, c) = (libm::sin(r.heading_rad), libm::cos(r.heading_rad));
+        let (s, c) = libm::sincos(r.heading_rad);
         return state(r.x_mm + c * reach, r.y_mm + s * reach, r.vx_mm_per_s, r.vy_mm_per_s);
     }
     let f = &config.field;
@@ -87,8 +87,9 @@ fn holder<'a>(
     tracker.robots().find_map(|track| {
         let dt = seconds_between(track.time_ns(), t_ball);
         let heading = track.heading.position() + track.heading.velocity() * dt;
-        let fx = track.x.position() + track.x.velocity() * dt + libm::cos(heading) * reach;
-        let fy = track.y.position() + track.y.velocity() * dt + libm::sin(heading) * reach;
+        let (s, c) = libm::sincos(heading);
+        let fx = track.x.position() + track.x.velocity() * dt + c * reach;
+        let fy = track.y.position() + track.y.velocity() * dt + s * reach;
         let near = libm::hypot(b.x.position() - fx, b.y.position() - fy) < HELD_DISTANCE_MM;
         let along =
             libm::hypot(b.x.velocity() - track.x.velocity(), b.y.velocity() - track.y.velocity()) < HELD_SPEED_MM_PER_S;
@@ -113,7 +114,7 @@ fn bounce_off_robot(config: &WorldConfig, r: &RobotState, back_s: f64, ball: (&m
     if dist >= lim.radius_mm + br || dist < 1e-9 {
         return;
     }
-    let (s, c) = (libm::sin(r.heading_rad), libm::cos(r.heading_rad));
+    let (s, c) = libm::sincos(r.heading_rad);
     let fwd = c * dx + s * dy;
     let half_w = (lim.radius_mm * lim.radius_mm - lim.front_mm * lim.front_mm).max(0.0).sqrt();
     let side = -s * dx + c * dy;

@@ -414,7 +414,7 @@ impl WorldModel {
             .filter(|r| !r.unseen)
             .filter_map(|r| {
                 let (dx, dy) = (ball.x_mm - r.x_mm, ball.y_mm - r.y_mm);
-                let (s, c) = (libm::sin(r.heading_rad), libm::cos(r.heading_rad));
+                let (s, c) = libm::sincos(r.heading_rad);
                 let (fwd, side) = (c * dx + s * dy, -s * dx + c * dy);
                 // In front of the dribbler: ahead of the flat face and within its width (plus the ball).
                 let front = fwd > 0.0 && fwd <= reach && side.abs() <= lim.radius_mm * 0.8;
@@ -520,7 +520,7 @@ fn drive(config: &WorldConfig, start: Motion, now_ns: TimeNs, sent: &VecDeque<Se
             let (s, c) = match turn_of {
                 Some((k, sc)) if k == heading.to_bits() => sc,
                 _ => {
-                    let sc = (libm::sin(heading), libm::cos(heading));
+                    let sc = libm::sincos(heading);
                     turn_of = Some((heading.to_bits(), sc));
                     sc
                 }
