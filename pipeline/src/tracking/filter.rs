@@ -541,11 +541,15 @@ impl AxisFilter {
                 let dt_pos = dt.max(0.0);
                 let switch = match self.switch_of {
                     Some((bits, switch)) if bits == dt_pos.to_bits() => switch,
-                    _ => m.switching(dt_pos),
+                    _ => {
+                        let switch = m.switching(dt_pos);
+                        self.switch_of = Some((dt_pos.to_bits(), switch));
+                        switch
+                    }
                 };
                 let next = mix_and_predict(m, self.wrap, dt, &switch, [quiet_sigma, accel_sigma], shift);
                 let (x, p) = next.combined(self.wrap);
-                (x, p, Some((next, dt_pos.to_bits(), switch)))
+                (x, p, Some(next))
             }
         };
         let mut x = x;
@@ -554,20 +558,15 @@ impl AxisFilter {
         }
         let finite = all_finite(x.as_slice())
             && all_finite(p.as_slice())
-            && next.as_ref().is_none_or(|(m, _, _)| {
+            && next.as_ref().is_none_or(|m| {
                 all_finite(&m.mu)
                     && m.x.iter().all(|x| all_finite(x.as_slice()))
                     && m.p.iter().all(|p| all_finite(p.as_slice()))
             });
-        if let Some((_, bits, switch)) = next {
-            self.switch_of = Some((bits, switch));
-        }
         if finite {
             self.x = x;
             self.p = p;
-            if let Some((m, _, _)) = next {
-                self.modes = Some(m);
-            }
+            self.modes = next;
             self.time_ns = time_ns;
             if let Some(h) = &mut self.history {
                 h.push(AxisStep {
