@@ -250,16 +250,21 @@ impl Modes {
             let (x, p) = self.mixture(&self.mu, wrap);
             return (x.fixed_rows::<2>(0).into_owned(), p.fixed_view::<2, 2>(0, 0).into_owned());
         }
-        // `mixture`'s sums for the entries kept, and only those (the acceleration's row and column
-        // are dropped): the same operations in the same order, so the same numbers.
+        self.position_and_velocity_mixture(&self.mu)
+    }
+
+    /// [`Modes::mixture`] (not of an angle) for position and velocity alone: its sums for the entries
+    /// kept, and only those (the acceleration's row and column are dropped), in the same order, so
+    /// the same numbers.
+    fn position_and_velocity_mixture(&self, w: &[f64; MODELS]) -> (Vector2<f64>, Matrix2<f64>) {
         let mut mean = [0.0; 2];
-        for (wj, xj) in self.mu.iter().zip(&self.x) {
+        for (wj, xj) in w.iter().zip(&self.x) {
             for (m, xi) in mean.iter_mut().zip(xj.iter()) {
                 *m += *wj * *xi;
             }
         }
         let mut p = [[0.0; 2]; 2];
-        for ((wj, xj), pj) in self.mu.iter().zip(&self.x).zip(&self.p) {
+        for ((wj, xj), pj) in w.iter().zip(&self.x).zip(&self.p) {
             let d = [xj[0] - mean[0], xj[1] - mean[1]];
             for (r, row) in p.iter_mut().enumerate() {
                 for (c, entry) in row.iter_mut().enumerate() {
@@ -291,15 +296,28 @@ fn mix_and_predict(m: &Modes, wrap: bool, dt_s: f64, switch: &Switch, sigmas: [f
         let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
         let c: f64 = into_j.iter().sum();
         let w = if c > 0.0 { into_j.map(|v| v / c) } else { [1.0 / MODELS as f64; MODELS] };
-        let (x0, p0) = m.mixture(&w, wrap);
-        let motion = match j {
-            QUIET => constant_velocity_dropping_acceleration(dt_s, sigmas[0], m.setup.unknown_accel_sigma),
-            RAMP => constant_acceleration(dt_s, m.setup.ramp_jerk_sigma),
-            _ => constant_velocity_dropping_acceleration(dt_s, sigmas[1], m.setup.unknown_accel_sigma),
-        };
-        let prior = motion.predict(&StateAndCovariance::new(x0, p0));
-        out.x[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
-        out.p[j] = *prior.covariance();
+        let sigma = if j == QUIET { sigmas[0] } else { sigmas[1] };
+        if j == RAMP || wrap {
+            let (x0, p0) = m.mixture(&w, wrap);
+            let motion = match j {
+                RAMP => constant_acceleration(dt_s, m.setup.ramp_jerk_sigma),
+                _ => constant_velocity_dropping_acceleration(dt_s, sigma, m.setup.unknown_accel_sigma),
+            };
+            let prior = motion.predict(&StateAndCovariance::new(x0, p0));
+            out.x[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
+            out.p[j] = *prior.covariance();
+        } else {
+            // A steady model drops the acceleration: its transition's last row and column are zero,
+            // so the acceleration's mixture is multiplied by nothing but zeros. Position and velocity
+            // are carried as `constant_velocity` carries them (the same sums, less those zeros), and
+            // the acceleration is what that leaves: nought, with the unknown's spread.
+            let (x0, p0) = m.position_and_velocity_mixture(&w);
+            let prior = constant_velocity(dt_s, sigma).predict(&StateAndCovariance::new(x0, p0));
+            let (x, p) = (prior.state(), prior.covariance());
+            out.x[j] = Vector3::new(x[0] + shift[0], x[1] + shift[1], 0.0);
+            let u = m.setup.unknown_accel_sigma;
+            out.p[j] = Matrix3::new(p[(0, 0)], p[(0, 1)], 0.0, p[(1, 0)], p[(1, 1)], 0.0, 0.0, 0.0, u * u);
+        }
         out.mu[j] = c;
     }
     let total: f64 = out.mu.iter().sum();
