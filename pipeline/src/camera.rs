@@ -48,7 +48,7 @@ impl CameraModel {
         focal_px: f64,
         kappa1: f64,
     ) -> CameraModel {
-        let (s, c) = (libm::sin(yaw_rad), libm::cos(yaw_rad));
+        let (s, c) = libm::sincos(yaw_rad);
         CameraModel {
             camera_id,
             width_px,

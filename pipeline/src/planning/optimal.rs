@@ -54,7 +54,8 @@ pub fn optimal_path(field: &FieldGeometry, config: &ErrtConfig, req: &PlanReques
                 let from_axis_rad = (k as f64 + 0.5) * std::f64::consts::TAU / SIDES as f64;
                 let angle_rad = axis_rad + from_axis_rad;
                 let end = if libm::cos(from_axis_rad) > 0.0 { c.b } else { c.a };
-                point(end.x_mm + r_mm * libm::cos(angle_rad), end.y_mm + r_mm * libm::sin(angle_rad))
+                let (s, c) = libm::sincos(angle_rad);
+                point(end.x_mm + r_mm * c, end.y_mm + r_mm * s)
             })
             .collect();
         push_polygon(&scene, &corners, &mut vertices);

@@ -306,7 +306,8 @@ fn ring_directions() -> &'static [(f64, f64); RING_DIRECTIONS] {
     DIRECTIONS.get_or_init(|| {
         std::array::from_fn(|k| {
             let angle_rad = std::f64::consts::TAU * k as f64 / RING_DIRECTIONS as f64;
-            (libm::cos(angle_rad), libm::sin(angle_rad))
+            let (s, c) = libm::sincos(angle_rad);
+            (c, s)
         })
     })
 }

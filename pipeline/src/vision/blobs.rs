@@ -231,7 +231,8 @@ impl HsvLut {
         let lut_table = table;
         let hue_vec = std::array::from_fn(|k| {
             let a = k as f64 / 256.0 * std::f64::consts::TAU;
-            [libm::cos(a) as f32, libm::sin(a) as f32]
+            let (s, c) = libm::sincos(a);
+            [c as f32, s as f32]
         });
         let background: [bool; 256] = std::array::from_fn(|i| labels_table.is_background(i as LabelId));
         let mut seeds = Box::new([0u64; 4096]);

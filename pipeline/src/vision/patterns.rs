@@ -87,8 +87,9 @@ fn fit_markers(mut around: Vec<(f64, f64, bool)>, layout: &PatternLayout) -> (f6
     let mut residual = 0.0;
     for (k, m) in ordered.iter().enumerate() {
         let offset = wrap(m.0 - layout.markers[k].angle_rad);
-        sx += libm::cos(offset);
-        sy += libm::sin(offset);
+        let (s, c) = libm::sincos(offset);
+        sx += c;
+        sy += s;
         residual += wrap(m.0 - (rough + layout.markers[k].angle_rad)).abs();
     }
     (residual, libm::atan2(sy, sx), std::array::from_fn(|k| ordered[k].2))

@@ -51,7 +51,8 @@ impl Vision {
         let mean_hue = |label: LabelId| {
             let (x, y) = defined.iter().filter(|(_, l)| *l == label).fold((0.0, 0.0), |(x, y), (c, _)| {
                 let a = (f64::from(c.hue) + 0.5) / 64.0 * std::f64::consts::TAU;
-                (x + libm::cos(a), y + libm::sin(a))
+                let (s, c) = libm::sincos(a);
+                (x + c, y + s)
             });
             libm::atan2(y, x).to_degrees().rem_euclid(360.0)
         };
