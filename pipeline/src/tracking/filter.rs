@@ -187,6 +187,9 @@ struct Modes {
 /// `switch[i][j]`: the chance of going from model `i` to model `j` over a step.
 type Switch = [[f64; MODELS]; MODELS];
 
+/// How many step lengths' switching chances a filter keeps.
+const SWITCH_MEMORY: usize = 4;
+
 impl Modes {
     fn ramps(&self) -> bool {
         self.setup.ramp_jerk_sigma >= 0.0
@@ -370,9 +373,13 @@ pub struct AxisFilter {
     wrap: bool,
     modes: Option<Modes>,
     history: Option<Vec<AxisStep>>,
-    /// The switching chances over the last step's length (by its bits): frames come at a steady rate,
-    /// so most steps ask for the very same ones.
-    switch_of: Option<(u64, Switch)>,
+    /// The switching chances over the last few step lengths (by their bits), the oldest replaced
+    /// first. Frames come at a steady rate, but a period in whole nanoseconds comes in two lengths,
+    /// and a robot that two cameras see steps by the gaps between their frames: a handful of
+    /// lengths over and over.
+    switch_of: [Option<(u64, Switch)>; SWITCH_MEMORY],
+    /// The entry of `switch_of` to replace next.
+    switch_next: usize,
 }
 
 impl AxisFilter {
@@ -394,7 +401,8 @@ impl AxisFilter {
             wrap,
             modes: None,
             history: None,
-            switch_of: None,
+            switch_of: [None; SWITCH_MEMORY],
+            switch_next: 0,
         }
     }
 
@@ -557,11 +565,13 @@ impl AxisFilter {
             Some(m) => {
                 let quiet_sigma = quiet_sigma.unwrap_or(m.setup.quiet_accel_sigma);
                 let dt_pos = dt.max(0.0);
-                let switch = match self.switch_of {
-                    Some((bits, switch)) if bits == dt_pos.to_bits() => switch,
-                    _ => {
+                let bits = dt_pos.to_bits();
+                let switch = match self.switch_of.iter().flatten().find(|(b, _)| *b == bits) {
+                    Some((_, switch)) => *switch,
+                    None => {
                         let switch = m.switching(dt_pos);
-                        self.switch_of = Some((dt_pos.to_bits(), switch));
+                        self.switch_of[self.switch_next] = Some((bits, switch));
+                        self.switch_next = (self.switch_next + 1) % SWITCH_MEMORY;
                         switch
                     }
                 };
@@ -641,8 +651,14 @@ impl AxisFilter {
                 }
                 // Bayes on the model probabilities, in logs so that a far measurement does not underflow them all.
                 let top = log_l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                let w: [f64; MODELS] =
-                    std::array::from_fn(|j| if m.mu[j] > 0.0 { m.mu[j] * libm::exp(log_l[j] - top) } else { 0.0 });
+                // The likeliest model's factor is exp(0), one exactly, so it is left out.
+                let w: [f64; MODELS] = std::array::from_fn(|j| {
+                    if m.mu[j] > 0.0 {
+                        if log_l[j] == top && top.is_finite() { m.mu[j] } else { m.mu[j] * libm::exp(log_l[j] - top) }
+                    } else {
+                        0.0
+                    }
+                });
                 let total: f64 = w.iter().sum();
                 if !(total.is_finite() && total > 0.0) {
                     return Err(FilterRejection::Degenerate);
