@@ -29,9 +29,10 @@ impl Vec2 {
         Vec2::new(c, s)
     }
 
-    /// Length.
+    /// Length. Field lengths and speeds are far from where squaring over- or underflows, so the root of
+    /// the sum of squares: within a rounding of `hypot`, at a fraction of its work.
     pub fn norm(self) -> f64 {
-        libm::hypot(self.x, self.y)
+        libm::sqrt(self.norm_sq())
     }
 
     /// Squared length.
@@ -186,6 +187,16 @@ mod tests {
             prop_assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
             let turns = (a - w) / std::f64::consts::TAU;
             prop_assert!((turns - turns.round()).abs() < 1e-9);
+        }
+
+        /// The length as the root of the squares is `hypot`'s within a few roundings, from a
+        /// micrometre to far beyond any field or speed, and zero at zero.
+        #[test]
+        fn length_is_hypot_within_a_few_roundings(x in -1e9f64..1e9, y in -1e9f64..1e9, scale in -9i32..0) {
+            let v = Vec2::new(x, y) * 10f64.powi(scale);
+            let (n, h) = (v.norm(), libm::hypot(v.x, v.y));
+            prop_assert!((n - h).abs() <= 4.0 * f64::EPSILON * h, "{v:?}: {n} against {h}");
+            prop_assert_eq!(Vec2::ZERO.norm(), 0.0);
         }
 
         /// Rotation keeps length and adds angles.

@@ -350,7 +350,9 @@ impl Pipeline {
         // that went on top of it: ramped from the sum, that velocity would be added again every
         // interval, and a robot after a rolling ball would speed up along it without end.
         let current = match self.last_velocity.get(&intent.robot_id) {
-            Some(last) if libm::hypot(last.sent.0 - measured.0, last.sent.1 - measured.1) < RAMP_TRUST_MM_PER_S => {
+            Some(last)
+                if Vec2::new(last.sent.0 - measured.0, last.sent.1 - measured.1).norm() < RAMP_TRUST_MM_PER_S =>
+            {
                 last.ramped
             }
             _ => measured,
@@ -359,7 +361,7 @@ impl Pipeline {
         // Near the end, no faster than the position gain allows: vision and the radio are late, and
         // closing the whole gap in one interval would overshoot and oscillate.
         let left_mm = crate::planning::path_length_mm(&path);
-        let speed = libm::hypot(vx, vy);
+        let speed = Vec2::new(vx, vy).norm();
         let cap = left_mm * POSITION_GAIN_PER_S + 30.0;
         if speed > cap && speed > 0.0 {
             (vx, vy) = (vx * cap / speed, vy * cap / speed);
@@ -374,7 +376,7 @@ impl Pipeline {
             if left_mm < FOLLOW_TARGET_WITHIN_MM { intent.target_vel } else { heading_along * along_mm_per_s.max(0.0) };
         if push.is_finite() && push != Vec2::ZERO {
             (vx, vy) = (vx + push.x, vy + push.y);
-            let total = libm::hypot(vx, vy);
+            let total = Vec2::new(vx, vy).norm();
             if total > limits.max_speed_mm_per_s && total > 0.0 {
                 let k = limits.max_speed_mm_per_s / total;
                 (vx, vy) = (vx * k, vy * k);

@@ -2,6 +2,7 @@
 //! gating, track birth and death, id confusion, per-camera offsets.
 
 use super::filter::{AxisFilter, AxisStep, ModeSetup, seconds_between, wrap_angle};
+use crate::geom::Vec2;
 use crate::{BallDetection, Detections, FieldGeometry, RobotDetection, Team, TimeNs};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -255,7 +256,7 @@ impl Pending {
     fn push(&mut self, t: TimeNs, x: f64, y: f64, heading_rad: f64, max_speed: f64, window: TimeNs) {
         let dt = seconds_between(self.last.0, t);
         let reach = max_speed * dt.max(0.0) + 30.0;
-        if dt >= 0.0 && t.0 - self.last.0.0 <= window.0 && libm::hypot(x - self.last.1, y - self.last.2) <= reach {
+        if dt >= 0.0 && t.0 - self.last.0.0 <= window.0 && Vec2::new(x - self.last.1, y - self.last.2).norm() <= reach {
             self.hits += 1;
             self.last = (t, x, y);
             self.heading_rad = heading_rad;
@@ -552,7 +553,7 @@ impl Tracker {
                     && {
                         let a = me.config.robot_accel_sigma_mm_per_s2;
                         let (px, py) = (tr.x.predicted(t, a).0, tr.y.predicted(t, a).0);
-                        libm::hypot(r.x_mm - px, r.y_mm - py) <= CONFUSION_RADIUS_MM
+                        Vec2::new(r.x_mm - px, r.y_mm - py).norm() <= CONFUSION_RADIUS_MM
                     }
             })
         };
@@ -595,7 +596,7 @@ impl Tracker {
             let (px, py) = (track.x.predicted(at, a).0, track.y.predicted(at, a).0);
             let dt = seconds_between(track_t, at).max(1.0 / 120.0);
             let reach = self.config.robot_max_speed_mm_per_s * dt + ROBOT_BUMP_MARGIN_MM;
-            if libm::hypot(x - px, y - py) > reach {
+            if Vec2::new(x - px, y - py).norm() > reach {
                 self.counters.outliers += 1;
                 self.relocate(key, at, x, y, heading);
                 return;
@@ -608,7 +609,7 @@ impl Tracker {
         // Offsets: this camera's view of a slow robot against another camera's view of it a moment ago,
         // both as the cameras saw them. Raw against raw, not against the fused track (which this
         // camera's own corrected detections feed), so nothing is learned where no offset is.
-        let slow = libm::hypot(track.x.velocity(), track.y.velocity()) < OFFSET_MAX_SPEED_MM_PER_S;
+        let slow = Vec2::new(track.x.velocity(), track.y.velocity()).norm() < OFFSET_MAX_SPEED_MM_PER_S;
         let mut pairs = Vec::new();
         if c.learn_camera_offsets && slow {
             let raw = [x + offset[0], y + offset[1]];
@@ -831,7 +832,7 @@ impl Tracker {
             // Beyond the gate but within reach of the ball's top speed: a kick or a bounce.
             let dt = seconds_between(ball_t, at).max(1.0 / 120.0);
             let reach = c.ball_max_speed_mm_per_s * dt + 60.0;
-            if libm::hypot(x - px, y - py) > reach {
+            if Vec2::new(x - px, y - py).norm() > reach {
                 ball.x.restore(snapshots[0]);
                 ball.y.restore(snapshots[1]);
                 self.ball = Some(ball);
@@ -851,7 +852,7 @@ impl Tracker {
             self.counters.non_finite += 1;
             return;
         }
-        let speed = libm::hypot(ball.x.velocity(), ball.y.velocity());
+        let speed = Vec2::new(ball.x.velocity(), ball.y.velocity()).norm();
         // After a kick the ball slides until it has lost 2/7 of its kick speed (a solid sphere). The
         // filter's speed trails a kick by a few frames, so the kick speed is taken again at every
         // detection of the slide, as the speed now and what sliding has taken off since the kick:
@@ -918,7 +919,7 @@ impl Tracker {
 pub(crate) fn friction_shift(ball: &BallTrack, t: TimeNs, config: &TrackingConfig) -> [f64; 4] {
     let dt = seconds_between(ball.time_ns(), t).max(0.0);
     let (vx, vy) = (ball.x.velocity(), ball.y.velocity());
-    let speed = libm::hypot(vx, vy);
+    let speed = Vec2::new(vx, vy).norm();
     if speed < 1e-6 || dt <= 0.0 {
         return [0.0; 4];
     }

@@ -2,6 +2,7 @@
 //! robots ("solidness"), or riding on a dribbler.
 
 use super::{BALL_PREDICT_STEP_S, WorldConfig};
+use crate::geom::Vec2;
 use crate::tracking::{BallTrack, Tracker, seconds_between};
 use crate::{BallState, RobotState, TimeNs};
 
@@ -48,7 +49,7 @@ pub(super) fn predict(
     while left > 0.0 {
         let h = left.min(BALL_PREDICT_STEP_S);
         left -= h;
-        let speed = libm::hypot(vx, vy);
+        let speed = Vec2::new(vx, vy).norm();
         if speed > 0.0 {
             let decel = b.decel_mm_per_s2(speed, tc);
             let k = (speed - decel * h).max(0.0) / speed;
@@ -90,9 +91,9 @@ fn holder<'a>(
         let (s, c) = libm::sincos(heading);
         let fx = track.x.position() + track.x.velocity() * dt + c * reach;
         let fy = track.y.position() + track.y.velocity() * dt + s * reach;
-        let near = libm::hypot(b.x.position() - fx, b.y.position() - fy) < HELD_DISTANCE_MM;
-        let along =
-            libm::hypot(b.x.velocity() - track.x.velocity(), b.y.velocity() - track.y.velocity()) < HELD_SPEED_MM_PER_S;
+        let near = Vec2::new(b.x.position() - fx, b.y.position() - fy).norm() < HELD_DISTANCE_MM;
+        let along = Vec2::new(b.x.velocity() - track.x.velocity(), b.y.velocity() - track.y.velocity()).norm()
+            < HELD_SPEED_MM_PER_S;
         if near && along { robots.iter().find(|r| r.team == track.team && r.robot_id == track.robot_id) } else { None }
     })
 }
@@ -110,7 +111,7 @@ fn bounce_off_robot(config: &WorldConfig, r: &RobotState, back_s: f64, ball: (&m
     if (1e-100..=1e100).contains(&reach) && dx * dx + dy * dy >= reach * reach * (1.0 + 1e-9) {
         return;
     }
-    let dist = libm::hypot(dx, dy);
+    let dist = Vec2::new(dx, dy).norm();
     if dist >= lim.radius_mm + br || dist < 1e-9 {
         return;
     }

@@ -39,6 +39,7 @@
 
 mod ball;
 
+use crate::geom::Vec2;
 use crate::tracking::{
     BallTrack, CommandedShift, RobotTrack, Tracker, TrackingConfig, TrackingCounters, seconds_between, wrap_angle,
 };
@@ -418,7 +419,7 @@ impl WorldModel {
                 let (fwd, side) = (c * dx + s * dy, -s * dx + c * dy);
                 // In front of the dribbler: ahead of the flat face and within its width (plus the ball).
                 let front = fwd > 0.0 && fwd <= reach && side.abs() <= lim.radius_mm * 0.8;
-                front.then(|| (libm::hypot(dx, dy), r.team, r.robot_id))
+                front.then(|| (Vec2::new(dx, dy).norm(), r.team, r.robot_id))
             })
             .collect();
         holders.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
