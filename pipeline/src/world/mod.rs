@@ -148,10 +148,12 @@ struct Sent {
 const COMMAND_MEMORY_NS: i64 = 2_000_000_000;
 /// Integration step of the ball's prediction, seconds (the simulator's physics step).
 const BALL_PREDICT_STEP_S: f64 = 0.001;
-/// Integration step of our robots' prediction from their commands, seconds: twice the physics step,
-/// which halves the world model's largest cost and moves the prediction's error by hundredths of a
-/// millimetre (`wingers eval tracking`), where the ball's, kept at the physics step, moved by tenths.
-const ROBOT_PREDICT_STEP_S: f64 = 0.002;
+/// Longest integration step of our robots' prediction from their commands, seconds. A step also
+/// ends where the next command takes over, so each command drives for its own time. With that, four
+/// physics steps predict as well as two to the hundredth of a millimetre (`wingers eval tracking`:
+/// 3.49 mm RMSE either way, median 0.86 against 0.85 mm) for half the cost; the ball's prediction,
+/// kept at the physics step, moved by tenths when its step was lengthened.
+const ROBOT_PREDICT_STEP_S: f64 = 0.004;
 
 /// How long one of our robots out of every camera's view is kept by dead reckoning from its
 /// commands, from its last detection: long enough to be driven back into view when the reckoning
@@ -496,11 +498,13 @@ fn drive(config: &WorldConfig, start: Motion, now_ns: TimeNs, sent: &VecDeque<Se
     let mut target_of: Option<([u64; 2], (f64, f64))> = None;
     let mut turn_of: Option<(u64, (f64, f64))> = None;
     while at < now_ns {
-        let h_ns = step_ns.min(now_ns.0 - at.0);
-        let h = h_ns as f64 * 1e-9;
         // The command in force during this step: the newest sent before it, unless the link timed out.
-        let in_force = sent.iter().rev().find(|s| s.at_ns <= at);
-        let command = match in_force {
+        let newer = sent.partition_point(|s| s.at_ns <= at);
+        // A step ends where the next command takes over, so that each drives for its own time.
+        let until_ns = sent.get(newer).map_or(now_ns.0, |s| s.at_ns.0.min(now_ns.0));
+        let h_ns = step_ns.min(until_ns - at.0);
+        let h = h_ns as f64 * 1e-9;
+        let command = match newer.checked_sub(1).map(|i| &sent[i]) {
             Some(s) if at.0 - s.at_ns.0 <= config.command_timeout_ns.0 => {
                 Some((s.forward_mm_per_s, s.left_mm_per_s, s.omega_rad_per_s))
             }
