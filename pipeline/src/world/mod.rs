@@ -497,9 +497,13 @@ fn drive(config: &WorldConfig, start: Motion, now_ns: TimeNs, sent: &VecDeque<Se
     // kept by their bits, so a step computes them only when they change.
     let mut target_of: Option<([u64; 2], (f64, f64))> = None;
     let mut turn_of: Option<(u64, (f64, f64))> = None;
+    // The first command sent after `at`; the commands are in time order, so it only moves on.
+    let mut newer = sent.partition_point(|s| s.at_ns <= at);
     while at < now_ns {
         // The command in force during this step: the newest sent before it, unless the link timed out.
-        let newer = sent.partition_point(|s| s.at_ns <= at);
+        while sent.get(newer).is_some_and(|s| s.at_ns <= at) {
+            newer += 1;
+        }
         // A step ends where the next command takes over, so that each drives for its own time.
         let until_ns = sent.get(newer).map_or(now_ns.0, |s| s.at_ns.0.min(now_ns.0));
         let h_ns = step_ns.min(until_ns - at.0);
