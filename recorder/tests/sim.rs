@@ -123,6 +123,24 @@ fn a_ball_pushed_out_while_play_is_stopped_is_put_back() {
     assert!(p.field.contains(p.ball.pos.point()), "{:?}", p.ball.pos);
 }
 
+/// In the half-time break the ball stays on the centre spot the second half kicks off from: one
+/// knocked off by a robot changing ends is put back, not left to roll into a goal mouth.
+#[test]
+fn a_ball_knocked_off_the_spot_in_the_half_time_break_is_put_back() {
+    use recorder::sim::AutoReferee;
+    let mut p = physics();
+    let mut referee = AutoReferee::new(60.0, Team::Blue);
+    let mut updates = Vec::new();
+    referee.step(TimeNs::ZERO, &mut p, &[], &mut updates);
+    referee.step(TimeNs::from_secs(60), &mut p, &[], &mut updates);
+    assert_eq!(referee.stage(), GameState::HalfTime);
+    assert_eq!(p.ball.pos, V2::ZERO, "the break starts with the ball on the spot");
+    p.place_ball(V2::new(1500.0, 300.0));
+    referee.step(TimeNs::from_millis(61_000), &mut p, &[], &mut updates);
+    assert_eq!(referee.stage(), GameState::HalfTime);
+    assert_eq!(p.ball.pos, V2::ZERO, "knocked off in the break");
+}
+
 fn physics() -> Physics {
     let p = Preset::load("small-2005").unwrap();
     let mut physics = Physics::new(p.field, p.robot, p.ball, 1, 1);

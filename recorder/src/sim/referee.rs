@@ -192,6 +192,11 @@ impl AutoReferee {
             GameState::HalfTime => {
                 if now - self.stage_start_ns >= TimeNs((HALF_TIME_S * 1e9) as i64) {
                     self.start_half(now, GameState::SecondHalf, other(self.first_kickoff), physics, out);
+                } else if physics.ball.pos.norm() > KICKOFF_SPOT_SLACK_MM {
+                    // The break ends in a kick-off from the centre spot, and the robots changing ends
+                    // cross it: a ball knocked off is put back, as before any kick-off. Left to roll,
+                    // it came to rest in a goal mouth or by a goalie's new place, stop distance or not.
+                    physics.place_ball(V2::ZERO);
                 }
                 return;
             }
