@@ -151,7 +151,7 @@ const BALL_PREDICT_STEP_S: f64 = 0.001;
 /// Longest integration step of our robots' prediction from their commands, seconds. A step also
 /// ends where the next command takes over, so each command drives for its own time. With that, four
 /// physics steps predict as well as two to the hundredth of a millimetre (`wingers eval tracking`:
-/// 3.49 mm RMSE either way, median 0.86 against 0.85 mm) for half the cost; the ball's prediction,
+/// 3.49 mm RMSE either way, median 0.86 against 0.85 mm) in fewer steps; the ball's prediction,
 /// kept at the physics step, moved by tenths when its step was lengthened.
 const ROBOT_PREDICT_STEP_S: f64 = 0.004;
 
