@@ -192,11 +192,10 @@ impl AutoReferee {
             GameState::HalfTime => {
                 if now - self.stage_start_ns >= TimeNs((HALF_TIME_S * 1e9) as i64) {
                     self.start_half(now, GameState::SecondHalf, other(self.first_kickoff), physics, out);
-                } else if physics.ball.pos.norm() > KICKOFF_SPOT_SLACK_MM {
-                    // The break ends in a kick-off from the centre spot, and the robots changing ends
-                    // cross it: a ball knocked off is put back, as before any kick-off. Left to roll,
-                    // it came to rest in a goal mouth or by a goalie's new place, stop distance or not.
-                    physics.place_ball(V2::ZERO);
+                } else {
+                    // The break ends in a kick-off, and the robots changing ends cross the spot. Left to
+                    // roll, a ball knocked off came to rest in a goal mouth or by a goalie's new place.
+                    keep_on_centre_spot(physics);
                 }
                 return;
             }
@@ -307,14 +306,22 @@ impl AutoReferee {
                 // the field (a free kick cannot be taken from behind a goal) or, before a kick-off,
                 // off the centre spot (it would roll into the robots keeping their distance).
                 let pushed_in = events.iter().any(|e| matches!(e, PhysicsEvent::Goal { .. })) || physics.ball_in_goal();
-                let kickoff = matches!(self.play, PlayState::PrepareKickoff(_));
-                let off_spot = kickoff && ball.norm() > KICKOFF_SPOT_SLACK_MM;
-                if pushed_in || off_spot || !physics.field.contains(ball.point()) {
-                    let spot = if kickoff { V2::ZERO } else { restart_spot(physics, ball) };
+                if matches!(self.play, PlayState::PrepareKickoff(_)) {
+                    keep_on_centre_spot(physics);
+                } else if pushed_in || !physics.field.contains(ball.point()) {
+                    let spot = restart_spot(physics, ball);
                     physics.place_ball(spot);
                 }
             }
         }
+    }
+}
+
+/// Before a kick-off the ball belongs on the centre spot: one knocked off it (and so one pushed into
+/// a goal or off the field) is put back.
+fn keep_on_centre_spot(physics: &mut Physics) {
+    if physics.ball.pos.norm() > KICKOFF_SPOT_SLACK_MM {
+        physics.place_ball(V2::ZERO);
     }
 }
 
