@@ -1583,6 +1583,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     recorder::play::SHOVED_RECENTLY_S,
                     s.violations_after_shove
                 );
+                print_violation_events(&results, &preset.name, opponent, !disable.is_empty());
                 if let Some(t) = s.first_shot_median_s {
                     println!("  first kick after {t:.1} s (median)");
                 }
@@ -1958,6 +1959,39 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Violations listed for `eval match` at most, in seed order.
+const VIOLATIONS_LISTED: usize = 12;
+
+/// The first violations of `eval match`, each with its match's seed, and how to watch one: the same
+/// seed in `sim match` plays the same match, recorded.
+fn print_violation_events(
+    results: &[recorder::play::MatchResult],
+    preset: &str,
+    opponent: recorder::sim::OpponentStyle,
+    behaviours_off: bool,
+) {
+    let events: Vec<(u64, &recorder::play::ViolationEvent)> =
+        results.iter().flat_map(|m| m.violation_events.iter().map(move |e| (m.seed, e))).collect();
+    let Some(&(first_seed, first)) = events.first() else { return };
+    for (seed, e) in events.iter().take(VIOLATIONS_LISTED) {
+        let shove = e.shoved_s_ago.map_or(String::new(), |s| format!(", {s:.1} s after a shove"));
+        println!(
+            "    seed {seed} at {:.1} s: {} by robot {} at ({:.0}, {:.0}) mm{shove}",
+            e.time_s, e.kind, e.robot_id, e.x_mm, e.y_mm
+        );
+    }
+    if events.len() > VIOLATIONS_LISTED {
+        println!("    ... {} more (all of them with --json)", events.len() - VIOLATIONS_LISTED);
+    }
+    let opponent = serde_json::to_value(opponent).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+    let until_s = first.time_s.ceil() + 1.0;
+    let from_s = (first.time_s - 5.0).max(0.0).floor();
+    println!(
+        "    to watch the first: wingers sim match --preset {preset} --seed {first_seed} --yellow {opponent} --duration {until_s}s --out violation.mcap, then wingers replay violation.mcap --from {from_s}s{}",
+        if behaviours_off { " (without the behaviours switched off here)" } else { "" }
+    );
 }
 
 #[cfg(test)]

@@ -201,6 +201,43 @@ fn a_simulated_match_is_recorded_and_readable() {
     assert!(meta.contains("\"goal\""), "a goal was given");
 }
 
+/// `eval match` gives each match's seed, and `sim match` with that seed plays the same match:
+/// what the eval's listing of violations tells a user to run to watch one.
+#[test]
+fn an_eval_match_is_played_again_by_sim_match_from_its_seed() {
+    let eval: serde_json::Value = serde_json::from_str(&ok(&[
+        "eval",
+        "match",
+        "--preset",
+        "small-2005",
+        "--matches",
+        "2",
+        "--first-seed",
+        "1017",
+        "--duration",
+        "8s",
+        "--json",
+    ]))
+    .unwrap();
+    let second = &eval["matches"][1];
+    assert_eq!(second["seed"], 1018, "{second}");
+    let first_shot_s = second["first_shot_s"].as_f64().expect("a kick within 8 s");
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("again.mcap");
+    let log = log.to_str().unwrap();
+    ok(&["sim", "match", "--preset", "small-2005", "--seed", "1018", "--duration", "8s", "--out", log]);
+    let commands = ok(&["log", "export", log, "--topic", "/ai/commands"]);
+    let first_kick_ns = commands
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .find(|e| {
+            e["message"]["commands"].as_array().unwrap().iter().any(|c| c["kick_mm_per_s"].as_f64().unwrap() > 0.0)
+        })
+        .map(|e| e["receive_ns"].as_i64().unwrap())
+        .expect("the recorded match kicks too");
+    assert_eq!(first_kick_ns, (first_shot_s * 1e9).round() as i64, "the same match, the same first kick");
+}
+
 #[test]
 fn sim_render_writes_a_png_and_refuses_a_missing_camera() {
     let dir = tempfile::tempdir().unwrap();

@@ -117,6 +117,8 @@ pub fn match_vision(preset: &Preset, calibration: &ColourCalibration) -> Result<
 /// How a match ended.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct MatchResult {
+    /// The seed the match was played from: `wingers sim match --seed` plays it again, the same.
+    pub seed: u64,
     /// Match time played, seconds.
     pub match_time_s: f64,
     /// Blue's goals.
@@ -251,7 +253,7 @@ impl Match {
             next_tick: TimeNs::ZERO,
             tick_seq: 0,
             batch: Vec::new(),
-            result: MatchResult::default(),
+            result: MatchResult { seed, ..MatchResult::default() },
             grace: Grace { play: crate::sim::PlayState::Halt, command_seq: 0, since: TimeNs::ZERO },
             goalie_id: setup.pipeline.ai.goalie_id,
             violating: std::collections::BTreeSet::new(),
