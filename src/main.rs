@@ -1527,6 +1527,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if let Some(bad) = disable.iter().find(|d| !KNOWN.contains(&d.as_str())) {
                 bail!("--disable {bad}: not a behaviour that can be switched off; choose from {}", KNOWN.join(", "));
             }
+            // The preset as given (a name or a file), for the command that plays a match again.
+            let preset_arg = preset.clone();
             let preset = recorder::sim::Preset::load(&preset)?;
             let bar = progress(matches, "matches");
             let results: Vec<recorder::play::MatchResult> = (0..matches)
@@ -1583,7 +1585,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     recorder::play::SHOVED_RECENTLY_S,
                     s.violations_after_shove
                 );
-                print_violation_events(&results, &preset.name, opponent, !disable.is_empty());
+                print_violation_events(&results, &preset_arg, opponent, !disable.is_empty());
                 if let Some(t) = s.first_shot_median_s {
                     println!("  first kick after {t:.1} s (median)");
                 }
@@ -1983,14 +1985,18 @@ fn print_violation_events(
         );
     }
     if events.len() > VIOLATIONS_LISTED {
-        println!("    ... {} more (all of them with --json)", events.len() - VIOLATIONS_LISTED);
+        println!("    ... {} more (the JSON lists each match's first ones)", events.len() - VIOLATIONS_LISTED);
+    }
+    if behaviours_off {
+        // `sim match` plays the whole team, so its match would not be this one.
+        println!("    (with behaviours switched off, `sim match` cannot play these matches again)");
+        return;
     }
     let opponent = serde_json::to_value(opponent).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
     let until_s = first.time_s.ceil() + 1.0;
     let from_s = (first.time_s - 5.0).max(0.0).floor();
     println!(
-        "    to watch the first: wingers sim match --preset {preset} --seed {first_seed} --yellow {opponent} --duration {until_s}s --out violation.mcap, then wingers replay violation.mcap --from {from_s}s{}",
-        if behaviours_off { " (without the behaviours switched off here)" } else { "" }
+        "    to watch the first: wingers sim match --preset {preset} --seed {first_seed} --yellow {opponent} --duration {until_s}s --out violation.mcap, then wingers replay violation.mcap --from {from_s}s"
     );
 }
 
