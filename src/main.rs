@@ -1992,7 +1992,7 @@ fn print_violation_events(
         println!("    (with behaviours switched off, `sim match` cannot play these matches again)");
         return;
     }
-    let opponent = serde_json::to_value(opponent).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+    let opponent = analyzer::learn::eval::style_name(opponent);
     let until_s = first.time_s.ceil() + 1.0;
     let from_s = (first.time_s - 5.0).max(0.0).floor();
     println!(
