@@ -1586,6 +1586,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     s.violations_after_shove
                 );
                 print_violation_events(&results, &preset_arg, opponent, !disable.is_empty());
+                println!(
+                    "  the other team was called for pushing {} times ({:.3} per match)",
+                    s.their_pushing_fouls,
+                    s.their_pushing_fouls as f64 / s.matches.max(1) as f64
+                );
                 if let Some(t) = s.first_shot_median_s {
                     println!("  first kick after {t:.1} s (median)");
                 }

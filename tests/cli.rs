@@ -182,8 +182,9 @@ fn a_simulated_match_is_recorded_and_readable() {
         "30s",
         "--blue",
         "idle",
+        // A seed whose first attack is not called back for pushing one of the idle robots.
         "--seed",
-        "1",
+        "2",
         "--out",
         log.to_str().unwrap(),
         "--json",

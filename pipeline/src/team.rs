@@ -21,7 +21,7 @@ use crate::ai::{Ai, AiConfig, Intent};
 use crate::geom::{Vec2, wrap_angle};
 use crate::planning::{
     DefenceAreas, ErrtConfig, ErrtPlanner, KeepOutBox, MotionLimits, Obstacle, PlanRequest, brake_short_of,
-    velocity_towards,
+    keep_off_robot, velocity_towards,
 };
 use crate::vision::Vision;
 use crate::world::{WorldConfig, WorldModel};
@@ -49,6 +49,9 @@ const ESCAPE_AREA_MM_PER_S: f64 = 600.0;
 /// From a tick to its command moving the robot, seconds: in the simulator a robot's velocity
 /// trails the commands by some two intervals.
 const COMMAND_TAKES_EFFECT_S: f64 = 0.07;
+/// Room kept between a robot of ours and an opponent it comes up to, millimetres: the world model's
+/// positions are a few millimetres out, and touching at speed is already a push.
+const ROBOT_CONTACT_MARGIN_MM: f64 = 20.0;
 /// How far beyond the field lines a robot's centre may run, millimetres: the cameras see that far,
 /// and not into the corners behind the goals, where a robot lost from view is driven blind.
 const IN_SIGHT_BEYOND_LINES_MM: f64 = 120.0;
@@ -387,6 +390,22 @@ impl Pipeline {
         let ahead = here + Vec2::new(measured.0, measured.1) * COMMAND_TAKES_EFFECT_S;
         let ahead = if ahead.is_finite() { ahead } else { here };
         let accel = limits.max_accel_mm_per_s2;
+        // Never into an opponent: whatever the path or the target's pull, a robot of ours brakes to a
+        // stop touching one, not through it (the planner's obstacles are late and can be left out,
+        // as by a start already inside one).
+        let contact_mm = 2.0 * self.config.ai.robot.radius_mm + ROBOT_CONTACT_MARGIN_MM;
+        for r in world.robots.iter().filter(|r| r.team != me.team) {
+            let at = Vec2::new(r.x_mm, r.y_mm) + Vec2::new(r.vx_mm_per_s, r.vy_mm_per_s) * COMMAND_TAKES_EFFECT_S;
+            (vx, vy) = keep_off_robot(
+                ahead.point(),
+                (vx, vy),
+                at.point(),
+                (r.vx_mm_per_s, r.vy_mm_per_s),
+                contact_mm,
+                accel,
+                dt_s,
+            );
+        }
         // Out of sight a robot only stops going further: its path brings it back, and a push back
         // from behind a goal would be a push into the defence area.
         for keep_out in out_of_sight(&self.config.ai.field) {

@@ -148,6 +148,8 @@ pub struct MatchResult {
     pub violations_after_shove: std::collections::BTreeMap<String, u64>,
     /// The first violations, with when and who, for finding out why.
     pub violation_events: Vec<ViolationEvent>,
+    /// Pushing fouls the referee called on the other team.
+    pub their_pushing_fouls: u64,
 }
 
 /// One rule violation by one of our robots.
@@ -228,6 +230,8 @@ pub struct Match {
     goalie_id: u8,
     /// Violations in progress, so one lasting many ticks counts once.
     violating: std::collections::BTreeSet<(&'static str, u8)>,
+    /// The referee's pushing fouls already counted.
+    pushing_seen: usize,
 }
 
 impl Match {
@@ -257,6 +261,7 @@ impl Match {
             grace: Grace { play: crate::sim::PlayState::Halt, command_seq: 0, since: TimeNs::ZERO },
             goalie_id: setup.pipeline.ai.goalie_id,
             violating: std::collections::BTreeSet::new(),
+            pushing_seen: 0,
         })
     }
 
@@ -336,7 +341,8 @@ impl Match {
 
     /// Counts our robots breaking the rules the referee enforces: distance
     /// to the ball and speed when play is stopped or the other side restarts,
-    /// field players in a defence area, our half before a kick-off.
+    /// field players on the ball in a defence area, our half before a kick-off, and the pushing fouls
+    /// the referee calls on us.
     fn check_rules(&mut self, team: Team) {
         use crate::sim::PlayState;
         let now = self.sim.now();
@@ -383,28 +389,37 @@ impl Match {
                 now_violating.insert(("kickoff_half", r.robot_id));
             }
         }
-        for v in &now_violating {
-            if !self.violating.contains(v) {
-                *self.result.violations.entry(v.0.to_string()).or_default() += 1;
-                let robot = physics.robots.iter().find(|r| r.team == team && r.robot_id == v.1);
-                if robot.is_some_and(|r| r.shoved_s_ago <= SHOVED_RECENTLY_S) {
-                    *self.result.violations_after_shove.entry(v.0.to_string()).or_default() += 1;
-                }
-                if self.result.violation_events.len() < VIOLATION_EVENTS_KEPT
-                    && let Some(r) = robot
-                {
-                    self.result.violation_events.push(ViolationEvent {
-                        time_s: now.as_secs_f64(),
-                        kind: v.0.to_string(),
-                        robot_id: v.1,
-                        x_mm: r.pos.x,
-                        y_mm: r.pos.y,
-                        shoved_s_ago: (r.shoved_s_ago <= SHOVE_LISTED_S).then_some(r.shoved_s_ago),
-                    });
-                }
-            }
+        let mut new: Vec<(&'static str, u8)> = now_violating.difference(&self.violating).copied().collect();
+        // A pushing foul is called once, by the referee, as it happens.
+        let fouls = self.sim.referee.pushing_fouls();
+        new.extend(fouls[self.pushing_seen..].iter().filter(|f| f.team == team).map(|f| ("pushing", f.robot_id)));
+        self.pushing_seen = fouls.len();
+        for (kind, robot_id) in new {
+            self.note_violation(team, kind, robot_id);
         }
         self.violating = now_violating;
+    }
+
+    /// Counts one violation of `kind` by our robot `robot_id`, and lists it while the list has room.
+    fn note_violation(&mut self, team: Team, kind: &'static str, robot_id: u8) {
+        let now = self.sim.now();
+        *self.result.violations.entry(kind.to_string()).or_default() += 1;
+        let robot = self.sim.physics.robots.iter().find(|r| r.team == team && r.robot_id == robot_id);
+        if robot.is_some_and(|r| r.shoved_s_ago <= SHOVED_RECENTLY_S) {
+            *self.result.violations_after_shove.entry(kind.to_string()).or_default() += 1;
+        }
+        if self.result.violation_events.len() < VIOLATION_EVENTS_KEPT
+            && let Some(r) = robot
+        {
+            self.result.violation_events.push(ViolationEvent {
+                time_s: now.as_secs_f64(),
+                kind: kind.to_string(),
+                robot_id,
+                x_mm: r.pos.x,
+                y_mm: r.pos.y,
+                shoved_s_ago: (r.shoved_s_ago <= SHOVE_LISTED_S).then_some(r.shoved_s_ago),
+            });
+        }
     }
 
     /// The result so far.
@@ -418,6 +433,8 @@ impl Match {
             Some(Team::Yellow) => (r.score_yellow, r.score_blue),
             None => (0, 0),
         };
+        r.their_pushing_fouls =
+            self.sim.referee.pushing_fouls().iter().filter(|f| Some(f.team) != self.our_team).count() as u64;
         r.radio_sent = self.sim.radio_sent;
         r.radio_lost = self.sim.radio_lost;
         r
@@ -467,6 +484,8 @@ pub struct TournamentSummary {
     pub violations_per_match_ci95: (f64, f64),
     /// Median match time of our first kick, seconds.
     pub first_shot_median_s: Option<f64>,
+    /// Pushing fouls called on the other team, all matches.
+    pub their_pushing_fouls: u64,
 }
 
 /// Summarises match results.
@@ -516,6 +535,7 @@ pub fn summarise(results: &[MatchResult]) -> TournamentSummary {
         violations_per_match: count as f64 / nf,
         violations_per_match_ci95: (low / nf, high / nf),
         first_shot_median_s: shots.get(shots.len() / 2).copied(),
+        their_pushing_fouls: results.iter().map(|r| r.their_pushing_fouls).sum(),
     }
 }
 

@@ -123,6 +123,77 @@ fn a_ball_pushed_out_while_play_is_stopped_is_put_back() {
     assert!(p.field.contains(p.ball.pos.point()), "{:?}", p.ball.pos);
 }
 
+/// The referee calls pushing (the rules' 0.2 m): play stops, the side pushed gets the free kick, and
+/// the foul is listed with who pushed whom. Before the ball is in play it is not called.
+#[test]
+fn a_push_while_the_ball_is_in_play_stops_play_for_a_free_kick_to_the_side_pushed() {
+    use recorder::sim::{AutoReferee, PhysicsEvent, PlayState, PushingFoul};
+    let mut p = physics();
+    let mut referee = AutoReferee::new(60.0, Team::Blue);
+    let mut updates = Vec::new();
+    let push = [PhysicsEvent::Push { team: Team::Yellow, robot_id: 2, pushed_id: 1 }];
+    referee.step(TimeNs::ZERO, &mut p, &[], &mut updates);
+    referee.step(TimeNs::from_millis(10), &mut p, &push, &mut updates);
+    assert!(referee.pushing_fouls().is_empty(), "called while getting ready for the kick-off");
+    referee.step(TimeNs::from_secs(5), &mut p, &[], &mut updates);
+    p.place_ball(V2::new(300.0, 0.0));
+    referee.step(TimeNs::from_millis(5_010), &mut p, &[], &mut updates);
+    assert_eq!(referee.play(), PlayState::Running);
+    referee.step(TimeNs::from_millis(5_020), &mut p, &push, &mut updates);
+    assert_eq!(referee.play(), PlayState::Stop);
+    assert_eq!(
+        referee.pushing_fouls(),
+        &[PushingFoul { time_ns: TimeNs::from_millis(5_020), team: Team::Yellow, robot_id: 2, pushed_id: 1 }]
+    );
+    referee.step(TimeNs::from_millis(7_030), &mut p, &[], &mut updates);
+    assert_eq!(referee.play(), PlayState::FreeKick(Team::Blue));
+}
+
+/// Who pushes whom, as the physics tells it: a robot driving on into a robot of the other team that
+/// stands moves it back more than 0.2 m, a push by the one driving and only by it; two driving
+/// into each other alike move neither; one following close behind another that drives away as fast
+/// moves it no further than its own wheels take it; and team mates never push each other.
+#[test]
+fn driving_an_opponent_back_more_than_0_2_m_is_a_push_and_nothing_else_is() {
+    use recorder::sim::PhysicsEvent;
+    let pushes = |gap_mm: f64, yellow_speed_mm_per_s: f64, yellow_heading_rad: f64, same_team: bool| {
+        let p0 = Preset::load("small-2005").unwrap();
+        let mut p = Physics::new(p0.field, p0.robot, p0.ball, 2, 1);
+        p.slip = false;
+        p.place_ball(V2::new(0.0, 2000.0));
+        let runner = p.index_of(Team::Blue, 0).unwrap();
+        let other = if same_team { p.index_of(Team::Blue, 1) } else { p.index_of(Team::Yellow, 0) }.unwrap();
+        for (i, r) in p.robots.iter_mut().enumerate() {
+            r.active = i == runner || i == other;
+        }
+        p.robots[runner].pos = V2::new(-1000.0, 0.0);
+        p.robots[runner].heading_rad = 0.0;
+        p.robots[other].pos = V2::new(-1000.0 + gap_mm, 0.0);
+        p.robots[other].heading_rad = yellow_heading_rad;
+        let mut motors = vec![MotorCommand::default(); p.robots.len()];
+        motors[runner] = MotorCommand { forward_mm_per_s: 1000.0, ..Default::default() };
+        motors[other] = MotorCommand { forward_mm_per_s: yellow_speed_mm_per_s, ..Default::default() };
+        let mut all = Vec::new();
+        for _ in 0..1500 {
+            let mut events = Vec::new();
+            p.step(0.001, &motors, &mut events);
+            all.extend(events.into_iter().filter(|e| matches!(e, PhysicsEvent::Push { .. })));
+        }
+        all
+    };
+    // From far enough for the runner to reach its speed: a robot braking against a push holds as hard
+    // as the other drives, so only the speed it came in with moves it.
+    let standing = pushes(600.0, 0.0, 0.0, false);
+    assert!(!standing.is_empty(), "driving into a standing robot at 1 m/s is a push");
+    assert!(
+        standing.iter().all(|e| *e == PhysicsEvent::Push { team: Team::Blue, robot_id: 0, pushed_id: 0 }),
+        "{standing:?}"
+    );
+    assert_eq!(pushes(600.0, 1000.0, std::f64::consts::PI, false), [], "head on, alike");
+    assert_eq!(pushes(181.0, 1000.0, 0.0, false), [], "following one that drives away");
+    assert_eq!(pushes(600.0, 0.0, 0.0, true), [], "a team mate");
+}
+
 /// In the half-time break the ball stays on the centre spot the second half kicks off from: one
 /// knocked off by a robot changing ends is put back, not left to roll into a goal mouth.
 #[test]

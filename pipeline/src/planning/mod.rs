@@ -40,7 +40,7 @@ mod scene;
 mod tree;
 
 pub use errt::{ErrtPlanner, RrtPlanner, smooth_path};
-pub use motion::{KeepOutBox, MotionLimits, brake_short_of, velocity_towards};
+pub use motion::{KeepOutBox, MotionLimits, brake_short_of, keep_off_robot, velocity_towards};
 pub use optimal::optimal_path;
 pub use scene::Scene;
 

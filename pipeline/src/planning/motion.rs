@@ -184,6 +184,43 @@ pub fn brake_short_of(
     (-inward_mm_per_s * nx + along_mm_per_s * tx, -inward_mm_per_s * ny + along_mm_per_s * ty)
 }
 
+/// `velocity_mm_per_s` (field frame) with no more speed towards another robot at `other` (moving at
+/// `other_mm_per_s`) than would let braking at `accel_mm_per_s2`, after the command is held for
+/// `dt_s`, stop it touching (centres `contact_mm` apart) with nothing of its own speed into the
+/// other left over: the rules call moving an opponent by driving into it pushing. Speed across the
+/// line between them, or away, is kept. Bad input (NaN) gives the velocity unchanged.
+pub fn keep_off_robot(
+    pos: Point2Mm,
+    velocity_mm_per_s: (f64, f64),
+    other: Point2Mm,
+    other_mm_per_s: (f64, f64),
+    contact_mm: f64,
+    accel_mm_per_s2: f64,
+    dt_s: f64,
+) -> (f64, f64) {
+    let (vx, vy) = velocity_mm_per_s;
+    let dist_mm = distance_mm(pos, other);
+    if !(dist_mm > 0.0
+        && vx.is_finite()
+        && vy.is_finite()
+        && other_mm_per_s.0.is_finite()
+        && other_mm_per_s.1.is_finite())
+    {
+        return velocity_mm_per_s;
+    }
+    let (nx, ny) = ((other.x_mm - pos.x_mm) / dist_mm, (other.y_mm - pos.y_mm) / dist_mm);
+    // The other's own speed away is room too (not towards: a robot coming at us is not ours to stop).
+    let away_mm_per_s = (other_mm_per_s.0 * nx + other_mm_per_s.1 * ny).max(0.0);
+    let allowed_mm_per_s =
+        away_mm_per_s + stopping_speed(dist_mm - contact_mm, 0.0, accel_mm_per_s2.max(0.0), dt_s.max(0.0));
+    let towards_mm_per_s = vx * nx + vy * ny;
+    if towards_mm_per_s <= allowed_mm_per_s {
+        return velocity_mm_per_s;
+    }
+    let cut = towards_mm_per_s - allowed_mm_per_s;
+    (vx - nx * cut, vy - ny * cut)
+}
+
 /// The highest speed held for `dt_s` after which braking at `accel` arrives `distance_mm` ahead
 /// at no more than `end_speed`: the root of `v² + 2·a·dt·v = end² + 2·a·d`.
 fn stopping_speed(distance_mm: f64, end_speed: f64, accel: f64, dt_s: f64) -> f64 {
@@ -320,6 +357,50 @@ mod tests {
                 prop_assert!((across(cmd) - across(now)).abs() <= left + 1e-6);
             }
         }
+    }
+
+    proptest! {
+        /// Towards another robot, what is left is no more than its speed away and a speed that can
+        /// still be braked away before touching; across, nothing changes; a command already within
+        /// that is returned as it was.
+        #[test]
+        fn keeping_off_a_robot_leaves_a_stoppable_speed_towards_it(
+            x in -3000.0..3000.0f64, y in -3000.0..3000.0f64,
+            vx in -3000.0..3000.0f64, vy in -3000.0..3000.0f64,
+            ovx in -2000.0..2000.0f64, ovy in -2000.0..2000.0f64,
+        ) {
+            let (pos, other) = (point(x, y), point(0.0, 0.0));
+            let (accel, dt_s, contact_mm) = (3000.0, 1.0 / 30.0, 200.0);
+            let out = keep_off_robot(pos, (vx, vy), other, (ovx, ovy), contact_mm, accel, dt_s);
+            let d = distance_mm(pos, other);
+            prop_assume!(d > 1e-6);
+            let (nx, ny) = (-x / d, -y / d);
+            let allowed = (ovx * nx + ovy * ny).max(0.0) + stopping_speed(d - contact_mm, 0.0, accel, dt_s);
+            let towards = |v: (f64, f64)| v.0 * nx + v.1 * ny;
+            let across = |v: (f64, f64)| -v.0 * ny + v.1 * nx;
+            prop_assert!((across(out) - across((vx, vy))).abs() < 1e-6);
+            if towards((vx, vy)) <= allowed {
+                prop_assert_eq!(out, (vx, vy));
+            } else {
+                prop_assert!((towards(out) - allowed).abs() < 1e-6);
+            }
+        }
+    }
+
+    /// Touching a robot that stands, a robot of ours keeps none of its speed into it and all of its
+    /// speed along it; touching one that drives away, it may follow no faster; driving away is left be;
+    /// and NaN changes nothing.
+    #[test]
+    fn a_robot_touching_another_does_not_drive_into_it() {
+        let (here, there) = (point(0.0, 0.0), point(180.0, 0.0));
+        let (accel, dt_s) = (3000.0, 1.0 / 30.0);
+        assert_eq!(keep_off_robot(here, (1000.0, 300.0), there, (0.0, 0.0), 200.0, accel, dt_s), (0.0, 300.0));
+        assert_eq!(keep_off_robot(here, (1000.0, 0.0), there, (400.0, 900.0), 200.0, accel, dt_s), (400.0, 0.0));
+        assert_eq!(keep_off_robot(here, (-1000.0, 50.0), there, (0.0, 0.0), 200.0, accel, dt_s), (-1000.0, 50.0));
+        assert_eq!(keep_off_robot(here, (f64::NAN, 0.0), there, (0.0, 0.0), 200.0, accel, dt_s).1, 0.0);
+        // A metre off, at a speed it can still stop from, it goes on as told.
+        let far = point(1200.0, 0.0);
+        assert_eq!(keep_off_robot(here, (1500.0, 0.0), far, (0.0, 0.0), 200.0, accel, dt_s), (1500.0, 0.0));
     }
 
     /// A robot sent at top speed to a point inside a box stops short of the box, and one that

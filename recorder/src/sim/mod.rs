@@ -27,7 +27,7 @@ pub use geom::{V2, wrap_angle};
 pub use opponent::OpponentStyle;
 pub use physics::{BallBody, MotorCommand, Physics, PhysicsEvent, RobotBody};
 pub use preset::{BUILTIN_PRESETS, BallSpec, CameraMount, Preset, RobotSpec};
-pub use referee::{AutoReferee, PlayState, defended_side};
+pub use referee::{AutoReferee, PlayState, PushingFoul, defended_side};
 pub use render::{
     CALIBRATION_DOT_RADIUS_MM, CALIBRATION_SQUARE_MM, LightScenario, Renderer, render_calibration, write_png,
 };

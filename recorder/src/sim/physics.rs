@@ -112,6 +112,36 @@ pub enum PhysicsEvent {
         /// The side whose goal it entered.
         side: Side,
     },
+    /// A robot drove into a robot of the other team and moved it more than [`PUSHING_MM`] (the
+    /// rules' pushing foul).
+    Push {
+        /// The pushing robot's team.
+        team: Team,
+        /// The pushing robot.
+        robot_id: u8,
+        /// The robot pushed (of the other team).
+        pushed_id: u8,
+    },
+}
+
+/// How far a robot may move an opponent it drives into before that is a pushing foul, millimetres
+/// (the rules' 0.2 m).
+pub const PUSHING_MM: f64 = 200.0;
+
+/// How far apart two robots may be and still count as touching, millimetres: after a collision they
+/// are parted to just touching, and a push held at a steady speed leaves them so from step to step.
+const TOUCHING_SLACK_MM: f64 = 5.0;
+
+/// One robot driving into another of the other team, and how far the one pushed has been moved: the
+/// way it went along the push beyond the way its own wheels were taking it (a robot running beside
+/// another that leans on it is not pushing it along).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pushing {
+    pusher: usize,
+    pushed: usize,
+    moved_mm: f64,
+    /// Still touching in this step.
+    touching: bool,
 }
 
 /// The simulated world's bodies and rules of motion.
@@ -134,6 +164,7 @@ pub struct Physics {
     rng: SeededRng,
     ball_in_goal: bool,
     goal_reported: bool,
+    pushing: Vec<Pushing>,
 }
 
 impl Physics {
@@ -177,6 +208,7 @@ impl Physics {
             rng,
             ball_in_goal: false,
             goal_reported: false,
+            pushing: Vec::new(),
         }
     }
 
@@ -195,6 +227,8 @@ impl Physics {
     /// Advances by `dt_s`; `motors[i]` drives `robots[i]`.
     pub fn step(&mut self, dt_s: f64, motors: &[MotorCommand], events: &mut Vec<PhysicsEvent>) {
         let spec = self.robot_spec.clone();
+        // Where each robot's wheels are taking it, for telling a push from its own way.
+        let mut wanted = vec![V2::ZERO; self.robots.len()];
         for (i, robot) in self.robots.iter_mut().enumerate() {
             if !robot.active {
                 continue;
@@ -211,6 +245,7 @@ impl Physics {
                     target.rotate(robot.slip_rad_per_mm_per_s * speed + self.rng.gaussian_fast(0.002) * speed * 1e-3);
                 omega_target += robot.yaw_drift_rad_per_mm * speed + self.rng.gaussian_fast(0.01);
             }
+            wanted[i] = target;
             let dv = (target - robot.vel).clamp_norm(spec.max_accel_mm_per_s2 * dt_s);
             robot.accel = dv * (1.0 / dt_s);
             robot.vel += dv;
@@ -221,7 +256,7 @@ impl Physics {
             robot.heading_rad = wrap_angle(robot.heading_rad + robot.omega_rad_per_s * dt_s);
         }
         let driven: Vec<V2> = self.robots.iter().map(|r| r.vel).collect();
-        self.collide_robots();
+        self.collide_robots(dt_s, &wanted, events);
         self.keep_robots_inside();
         // An accelerometer feels a bump or a wall as much as the wheels' push: without that, the
         // firmware's integrated velocity keeps every knock as a lasting error.
@@ -231,10 +266,13 @@ impl Physics {
         self.step_ball(dt_s, motors, events);
     }
 
-    fn collide_robots(&mut self) {
+    fn collide_robots(&mut self, dt_s: f64, wanted: &[V2], events: &mut Vec<PhysicsEvent>) {
         /// Speed towards another robot at contact above which it counts as driven into, not touched.
         const SHOVE_MM_PER_S: f64 = 200.0;
         let r2 = 2.0 * self.robot_spec.radius_mm;
+        for p in &mut self.pushing {
+            p.touching = false;
+        }
         for i in 0..self.robots.len() {
             for j in i + 1..self.robots.len() {
                 let (a, b) = (&self.robots[i], &self.robots[j]);
@@ -244,6 +282,11 @@ impl Physics {
                 let d = b.pos - a.pos;
                 let dist = d.norm();
                 if dist >= r2 {
+                    if a.team != b.team && dist < r2 + TOUCHING_SLACK_MM {
+                        for p in &mut self.pushing {
+                            p.touching |= (p.pusher, p.pushed) == (i, j) || (p.pusher, p.pushed) == (j, i);
+                        }
+                    }
                     continue;
                 }
                 // Two robots on one spot: part them along x, the lower index to the left.
@@ -260,6 +303,9 @@ impl Physics {
                         b.shoved_s_ago = 0.0;
                     }
                 }
+                // Who is pushing whom: one coming at the other faster than the other gives way.
+                let (a_pushes, b_pushes) = (closing > 0.0 && a.vel.dot(n) > 0.0, closing > 0.0 && b.vel.dot(n) < 0.0);
+                let cross_team = a.team != b.team;
                 a.pos -= push;
                 b.pos += push;
                 if closing > 0.0 {
@@ -267,8 +313,37 @@ impl Physics {
                     a.vel -= n * (closing / 2.0);
                     b.vel += n * (closing / 2.0);
                 }
+                if cross_team {
+                    let ids = [(a.team, a.robot_id), (b.team, b.robot_id)];
+                    // How much faster each goes along the push than its own wheels would take it that way
+                    // (one whose wheels drive back into the pusher and which is held is not moved at all).
+                    let moved = |vel: V2, wanted: V2, away: V2| vel.dot(away) - wanted.dot(away).max(0.0);
+                    let (a_off, b_off) = (moved(a.vel, wanted[i], n * -1.0), moved(b.vel, wanted[j], n));
+                    for (pusher, pushed, pushes, off_mm_per_s) in [(i, j, a_pushes, b_off), (j, i, b_pushes, a_off)] {
+                        let held = self.pushing.iter().position(|p| p.pusher == pusher && p.pushed == pushed);
+                        let k = match (held, pushes) {
+                            (Some(k), _) => k,
+                            (None, true) => {
+                                self.pushing.push(Pushing { pusher, pushed, moved_mm: 0.0, touching: true });
+                                self.pushing.len() - 1
+                            }
+                            (None, false) => continue,
+                        };
+                        let p = &mut self.pushing[k];
+                        p.touching = true;
+                        if pushes {
+                            p.moved_mm = (p.moved_mm + off_mm_per_s * dt_s).max(0.0);
+                        }
+                        if p.moved_mm > PUSHING_MM {
+                            let (who, whom) = if pusher == i { (ids[0], ids[1]) } else { (ids[1], ids[0]) };
+                            events.push(PhysicsEvent::Push { team: who.0, robot_id: who.1, pushed_id: whom.1 });
+                            p.moved_mm = 0.0;
+                        }
+                    }
+                }
             }
         }
+        self.pushing.retain(|p| p.touching);
     }
 
     /// The solid box of one goal (net and walls), as (x0, x1, y0, y1) in field millimetres.

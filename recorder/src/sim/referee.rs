@@ -62,6 +62,19 @@ struct Pending {
     command: RefereeCommand,
 }
 
+/// A pushing foul the referee called.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushingFoul {
+    /// When.
+    pub time_ns: TimeNs,
+    /// The pushing robot's team.
+    pub team: Team,
+    /// The pushing robot.
+    pub robot_id: u8,
+    /// The robot it pushed.
+    pub pushed_id: u8,
+}
+
 /// The referee's state.
 pub struct AutoReferee {
     half_ns: TimeNs,
@@ -80,6 +93,7 @@ pub struct AutoReferee {
     last_ball: V2,
     ball_still_since_ns: TimeNs,
     first_kickoff: Team,
+    pushing_fouls: Vec<PushingFoul>,
 }
 
 impl AutoReferee {
@@ -100,6 +114,7 @@ impl AutoReferee {
             last_ball: V2::ZERO,
             ball_still_since_ns: TimeNs::ZERO,
             first_kickoff,
+            pushing_fouls: Vec::new(),
         }
     }
 
@@ -111,6 +126,11 @@ impl AutoReferee {
     /// What play is doing.
     pub fn play(&self) -> PlayState {
         self.play
+    }
+
+    /// The pushing fouls called so far, in order.
+    pub fn pushing_fouls(&self) -> &[PushingFoul] {
+        &self.pushing_fouls
     }
 
     /// The last command given.
@@ -256,6 +276,18 @@ impl AutoReferee {
                     self.issue(now, RefereeCommand::Stop, Some(V2::ZERO), out);
                     self.schedule(now, STOP_S, RefereeCommand::PrepareKickoff(other(scorer)));
                     self.schedule(now, STOP_S + KICKOFF_PREP_S, RefereeCommand::NormalStart);
+                    return;
+                }
+                // Pushing an opponent more than 0.2 m stops play, and the side pushed takes a free kick.
+                if let Some((team, robot_id, pushed_id)) = events.iter().find_map(|e| match e {
+                    PhysicsEvent::Push { team, robot_id, pushed_id } => Some((*team, *robot_id, *pushed_id)),
+                    _ => None,
+                }) {
+                    self.pushing_fouls.push(PushingFoul { time_ns: now, team, robot_id, pushed_id });
+                    let spot = restart_spot(physics, ball);
+                    physics.place_ball(spot);
+                    self.issue(now, RefereeCommand::Stop, Some(spot), out);
+                    self.schedule(now, STOP_S, RefereeCommand::FreeKick(other(team)));
                     return;
                 }
                 // The ball in a defence area may be played by that side's goalie (robot 0) only:
