@@ -51,7 +51,11 @@ const ESCAPE_AREA_MM_PER_S: f64 = 600.0;
 const COMMAND_TAKES_EFFECT_S: f64 = 0.07;
 /// Room kept between a robot of ours and an opponent it comes up to, millimetres: the world model's
 /// positions are a few millimetres out, and touching at speed is already a push.
-const ROBOT_CONTACT_MARGIN_MM: f64 = 20.0;
+const ROBOT_CONTACT_MARGIN_MM: f64 = 40.0;
+/// The share of an opponent's speed away that a robot of ours close behind it may follow at: the
+/// world model's velocity lags one that slows down, and our robot's own speed lags its command, so
+/// following at the whole of it ends up leaning on the opponent.
+const FOLLOW_OPPONENT_SHARE: f64 = 0.5;
 /// How far beyond the field lines a robot's centre may run, millimetres: the cameras see that far,
 /// and not into the corners behind the goals, where a robot lost from view is driven blind.
 const IN_SIGHT_BEYOND_LINES_MM: f64 = 120.0;
@@ -400,7 +404,7 @@ impl Pipeline {
                 ahead.point(),
                 (vx, vy),
                 at.point(),
-                (r.vx_mm_per_s, r.vy_mm_per_s),
+                (r.vx_mm_per_s * FOLLOW_OPPONENT_SHARE, r.vy_mm_per_s * FOLLOW_OPPONENT_SHARE),
                 contact_mm,
                 accel,
                 dt_s,
