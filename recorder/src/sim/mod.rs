@@ -25,7 +25,7 @@ pub use detections::VisionNoise;
 pub use firmware::{DriveCommand, Firmware, LINK_TIMEOUT_S};
 pub use geom::{V2, wrap_angle};
 pub use opponent::OpponentStyle;
-pub use physics::{BallBody, MotorCommand, Physics, PhysicsEvent, RobotBody};
+pub use physics::{BallBody, MotorCommand, PUSHING_MM, Physics, PhysicsEvent, RobotBody};
 pub use preset::{BUILTIN_PRESETS, BallSpec, CameraMount, Preset, RobotSpec};
 pub use referee::{AutoReferee, PlayState, PushingFoul, defended_side};
 pub use render::{
