@@ -218,82 +218,126 @@ impl Modes {
 
     /// The models' mixture under weights `w` as one mean and covariance.
     fn mixture(&self, w: &[f64; MODELS], wrap: bool) -> (Vector3<f64>, Matrix3<f64>) {
-        if !wrap {
-            // The same sums without the detour through the first model's state, which only an angle needs.
-            let mut mean = Vector3::zeros();
-            for (wj, xj) in w.iter().zip(&self.x) {
-                mean += *wj * xj;
-            }
-            let mut p = Matrix3::zeros();
-            for ((wj, xj), pj) in w.iter().zip(&self.x).zip(&self.p) {
-                let d = xj - mean;
-                p += *wj * (pj + d * d.transpose());
-            }
-            return (mean, p.symmetric_part());
-        }
-        let x0 = self.x[0];
+        mixture(&self.x, &self.p, w, wrap)
+    }
+
+    /// [`Modes::mixture`] (not of an angle) for position and velocity alone.
+    fn position_and_velocity_mixture(&self, w: &[f64; MODELS]) -> (Vector2<f64>, Matrix2<f64>) {
+        position_and_velocity_mixture(&self.x, &self.p, w)
+    }
+}
+
+/// Each model's (position, velocity, acceleration) and covariance: a step works on these apart from
+/// the [`Modes`] it came from and writes them back model by model once all is well, as a copy of the
+/// whole mixture (some 400 bytes, for every axis of every detection) would cost more than the sums.
+type ModelStates = ([Vector3<f64>; MODELS], [Matrix3<f64>; MODELS]);
+
+/// The models' mixture under weights `w` as one mean and covariance.
+fn mixture(
+    xs: &[Vector3<f64>; MODELS],
+    ps: &[Matrix3<f64>; MODELS],
+    w: &[f64; MODELS],
+    wrap: bool,
+) -> (Vector3<f64>, Matrix3<f64>) {
+    if !wrap {
+        // The same sums without the detour through the first model's state, which only an angle needs.
         let mut mean = Vector3::zeros();
-        for (wj, xj) in w.iter().zip(&self.x) {
-            mean += *wj * (x0 + offset(*xj, x0, wrap));
+        for (wj, xj) in w.iter().zip(xs) {
+            mean += *wj * xj;
         }
         let mut p = Matrix3::zeros();
-        for ((wj, xj), pj) in w.iter().zip(&self.x).zip(&self.p) {
-            let d = offset(x0 + offset(*xj, x0, wrap), mean, wrap);
+        for ((wj, xj), pj) in w.iter().zip(xs).zip(ps) {
+            let d = xj - mean;
             p += *wj * (pj + d * d.transpose());
         }
-        if wrap {
-            mean[0] = wrap_angle(mean[0]);
-        }
-        (mean, p.symmetric_part())
+        return (mean, p.symmetric_part());
     }
-
-    /// The mixture of the models as one (position, velocity) and covariance.
-    fn combined(&self, wrap: bool) -> (Vector2<f64>, Matrix2<f64>) {
-        if wrap {
-            let (x, p) = self.mixture(&self.mu, wrap);
-            return (x.fixed_rows::<2>(0).into_owned(), p.fixed_view::<2, 2>(0, 0).into_owned());
-        }
-        self.position_and_velocity_mixture(&self.mu)
+    let x0 = xs[0];
+    let mut mean = Vector3::zeros();
+    for (wj, xj) in w.iter().zip(xs) {
+        mean += *wj * (x0 + offset(*xj, x0, wrap));
     }
+    let mut p = Matrix3::zeros();
+    for ((wj, xj), pj) in w.iter().zip(xs).zip(ps) {
+        let d = offset(x0 + offset(*xj, x0, wrap), mean, wrap);
+        p += *wj * (pj + d * d.transpose());
+    }
+    if wrap {
+        mean[0] = wrap_angle(mean[0]);
+    }
+    (mean, p.symmetric_part())
+}
 
-    /// [`Modes::mixture`] (not of an angle) for position and velocity alone: its sums for the entries
-    /// kept, and only those (the acceleration's row and column are dropped), in the same order, so
-    /// the same numbers.
-    fn position_and_velocity_mixture(&self, w: &[f64; MODELS]) -> (Vector2<f64>, Matrix2<f64>) {
-        let mut mean = [0.0; 2];
-        for (wj, xj) in w.iter().zip(&self.x) {
-            for (m, xi) in mean.iter_mut().zip(xj.iter()) {
-                *m += *wj * *xi;
+/// The mixture of the models under their probabilities `mu` as one (position, velocity) and covariance.
+fn combined(
+    xs: &[Vector3<f64>; MODELS],
+    ps: &[Matrix3<f64>; MODELS],
+    mu: &[f64; MODELS],
+    wrap: bool,
+) -> (Vector2<f64>, Matrix2<f64>) {
+    if wrap {
+        let (x, p) = mixture(xs, ps, mu, wrap);
+        return (x.fixed_rows::<2>(0).into_owned(), p.fixed_view::<2, 2>(0, 0).into_owned());
+    }
+    position_and_velocity_mixture(xs, ps, mu)
+}
+
+/// [`mixture`] (not of an angle) for position and velocity alone: its sums for the entries kept, and
+/// only those (the acceleration's row and column are dropped), in the same order, so the same numbers.
+fn position_and_velocity_mixture(
+    xs: &[Vector3<f64>; MODELS],
+    ps: &[Matrix3<f64>; MODELS],
+    w: &[f64; MODELS],
+) -> (Vector2<f64>, Matrix2<f64>) {
+    let mut mean = [0.0; 2];
+    for (wj, xj) in w.iter().zip(xs) {
+        for (m, xi) in mean.iter_mut().zip(xj.iter()) {
+            *m += *wj * *xi;
+        }
+    }
+    let mut p = [[0.0; 2]; 2];
+    for ((wj, xj), pj) in w.iter().zip(xs).zip(ps) {
+        let d = [xj[0] - mean[0], xj[1] - mean[1]];
+        for (r, row) in p.iter_mut().enumerate() {
+            for (c, entry) in row.iter_mut().enumerate() {
+                *entry += *wj * (pj[(r, c)] + d[r] * d[c]);
             }
         }
-        let mut p = [[0.0; 2]; 2];
-        for ((wj, xj), pj) in w.iter().zip(&self.x).zip(&self.p) {
-            let d = [xj[0] - mean[0], xj[1] - mean[1]];
-            for (r, row) in p.iter_mut().enumerate() {
-                for (c, entry) in row.iter_mut().enumerate() {
-                    *entry += *wj * (pj[(r, c)] + d[r] * d[c]);
-                }
-            }
-        }
-        // As `symmetric_part`: each entry and its mirror added, then halved.
-        let sym = |r: usize, c: usize| (p[c][r] + p[r][c]) * 0.5;
-        (Vector2::new(mean[0], mean[1]), Matrix2::new(sym(0, 0), sym(0, 1), sym(1, 0), sym(1, 1)))
     }
+    // As `symmetric_part`: each entry and its mirror added, then halved.
+    let sym = |r: usize, c: usize| (p[c][r] + p[r][c]) * 0.5;
+    (Vector2::new(mean[0], mean[1]), Matrix2::new(sym(0, 0), sym(0, 1), sym(1, 0), sym(1, 1)))
+}
+
+/// Writes `states` and `mu` into `m` model by model (see [`ModelStates`]).
+fn commit(m: &mut Modes, states: &ModelStates, mu: [f64; MODELS]) {
+    for j in 0..MODELS {
+        m.x[j] = states.0[j];
+        m.p[j] = states.1[j];
+    }
+    m.mu = mu;
 }
 
 /// The IMM's interaction and prediction: each model starts from the mixture of all weighted by the
 /// chance of having switched into it over `dt_s` (`switch`), then is carried by its own motion; `sigmas` the
 /// quiet and the manoeuvring model's acceleration noise; `shift` the control shift of (position,
 /// velocity).
-fn mix_and_predict(m: &Modes, wrap: bool, dt_s: f64, switch: &Switch, sigmas: [f64; 2], shift: Vector2<f64>) -> Modes {
-    let mut out =
-        Modes { x: [Vector3::zeros(); MODELS], p: [Matrix3::zeros(); MODELS], mu: [0.0; MODELS], setup: m.setup };
+fn mix_and_predict(
+    m: &Modes,
+    wrap: bool,
+    dt_s: f64,
+    switch: &Switch,
+    sigmas: [f64; 2],
+    shift: Vector2<f64>,
+) -> (ModelStates, [f64; MODELS]) {
+    let mut out: ModelStates = ([Vector3::zeros(); MODELS], [Matrix3::zeros(); MODELS]);
+    let mut mu = [0.0; MODELS];
     // Model j reads column j of `switch` and writes its own entries of `out`: an index serves both.
     #[allow(clippy::needless_range_loop)]
     for j in 0..MODELS {
         if j == RAMP && !m.ramps() {
-            out.x[j] = m.x[j];
-            out.p[j] = m.p[j];
+            out.0[j] = m.x[j];
+            out.1[j] = m.p[j];
             continue;
         }
         let into_j: [f64; MODELS] = std::array::from_fn(|i| switch[i][j] * m.mu[i]);
@@ -307,8 +351,8 @@ fn mix_and_predict(m: &Modes, wrap: bool, dt_s: f64, switch: &Switch, sigmas: [f
                 _ => constant_velocity_dropping_acceleration(dt_s, sigma, m.setup.unknown_accel_sigma),
             };
             let prior = motion.predict(&StateAndCovariance::new(x0, p0));
-            out.x[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
-            out.p[j] = *prior.covariance();
+            out.0[j] = prior.state() + Vector3::new(shift[0], shift[1], 0.0);
+            out.1[j] = *prior.covariance();
         } else {
             // A steady model drops the acceleration: its transition's last row and column are zero,
             // so the acceleration's mixture is multiplied by nothing but zeros. Position and velocity
@@ -317,15 +361,15 @@ fn mix_and_predict(m: &Modes, wrap: bool, dt_s: f64, switch: &Switch, sigmas: [f
             let (x0, p0) = m.position_and_velocity_mixture(&w);
             let prior = constant_velocity(dt_s, sigma).predict(&StateAndCovariance::new(x0, p0));
             let (x, p) = (prior.state(), prior.covariance());
-            out.x[j] = Vector3::new(x[0] + shift[0], x[1] + shift[1], 0.0);
+            out.0[j] = Vector3::new(x[0] + shift[0], x[1] + shift[1], 0.0);
             let u = m.setup.unknown_accel_sigma;
-            out.p[j] = Matrix3::new(p[(0, 0)], p[(0, 1)], 0.0, p[(1, 0)], p[(1, 1)], 0.0, 0.0, 0.0, u * u);
+            out.1[j] = Matrix3::new(p[(0, 0)], p[(0, 1)], 0.0, p[(1, 0)], p[(1, 1)], 0.0, 0.0, 0.0, u * u);
         }
-        out.mu[j] = c;
+        mu[j] = c;
     }
-    let total: f64 = out.mu.iter().sum();
-    out.mu = if total > 0.0 { out.mu.map(|v| v / total) } else { [1.0 / MODELS as f64; MODELS] };
-    out
+    let total: f64 = mu.iter().sum();
+    let mu = if total > 0.0 { mu.map(|v| v / total) } else { [1.0 / MODELS as f64; MODELS] };
+    (out, mu)
 }
 
 /// Whether every value is a number and not infinite. Each value is looked at (no early way out), which
@@ -575,9 +619,9 @@ impl AxisFilter {
                         switch
                     }
                 };
-                let next = mix_and_predict(m, self.wrap, dt, &switch, [quiet_sigma, accel_sigma], shift);
-                let (x, p) = next.combined(self.wrap);
-                (x, p, Some(next))
+                let (states, mu) = mix_and_predict(m, self.wrap, dt, &switch, [quiet_sigma, accel_sigma], shift);
+                let (x, p) = combined(&states.0, &states.1, &mu, self.wrap);
+                (x, p, Some((states, mu)))
             }
         };
         let mut x = x;
@@ -586,15 +630,17 @@ impl AxisFilter {
         }
         let finite = all_finite(x.as_slice())
             && all_finite(p.as_slice())
-            && next.as_ref().is_none_or(|m| {
-                all_finite(&m.mu)
-                    && m.x.iter().all(|x| all_finite(x.as_slice()))
-                    && m.p.iter().all(|p| all_finite(p.as_slice()))
+            && next.as_ref().is_none_or(|((xs, ps), mu)| {
+                all_finite(mu)
+                    && xs.iter().all(|x| all_finite(x.as_slice()))
+                    && ps.iter().all(|p| all_finite(p.as_slice()))
             });
         if finite {
             self.x = x;
             self.p = p;
-            self.modes = next;
+            if let (Some(m), Some((states, mu))) = (&mut self.modes, &next) {
+                commit(m, states, *mu);
+            }
             self.time_ns = time_ns;
             if let Some(h) = &mut self.history {
                 h.push(AxisStep {
@@ -636,7 +682,7 @@ impl AxisFilter {
                 (x, p, None)
             }
             Some(m) => {
-                let mut out = *m;
+                let mut out: ModelStates = (m.x, m.p);
                 let mut log_l = [f64::NEG_INFINITY; MODELS];
                 for (j, l) in log_l.iter_mut().enumerate() {
                     if m.mu[j] <= 0.0 {
@@ -646,7 +692,7 @@ impl AxisFilter {
                     *l = log_likelihood(nu, m.p[j][(0, 0)].max(0.0) + sigma * sigma);
                     // The plain form, made symmetric: a third of the Joseph form's work, and each model's
                     // covariance is checked below as the combined one is.
-                    (out.x[j], out.p[j]) =
+                    (out.0[j], out.1[j]) =
                         self.updated(m.x[j], m.p[j], z, sigma, CovarianceUpdateMethod::OptimalKalmanForcedSymmetric)?;
                 }
                 // Bayes on the model probabilities, in logs so that a far measurement does not underflow them all.
@@ -663,9 +709,9 @@ impl AxisFilter {
                 if !(total.is_finite() && total > 0.0) {
                     return Err(FilterRejection::Degenerate);
                 }
-                out.mu = w.map(|v| v / total);
-                let (x, p) = out.combined(self.wrap);
-                (x, p, Some(out))
+                let mu = w.map(|v| v / total);
+                let (x, p) = combined(&out.0, &out.1, &mu, self.wrap);
+                (x, p, Some((out, mu)))
             }
         };
         if !(all_finite(x.as_slice()) && all_finite(p.as_slice())) || p[(0, 0)] < 0.0 || p[(1, 1)] < 0.0 {
@@ -676,7 +722,9 @@ impl AxisFilter {
         }
         self.x = x;
         self.p = p;
-        self.modes = modes;
+        if let (Some(m), Some((states, mu))) = (&mut self.modes, &modes) {
+            commit(m, states, *mu);
+        }
         if let Some(step) = self.history.as_mut().and_then(|h| h.last_mut()) {
             step.post_x = x;
             step.post_p = p;
