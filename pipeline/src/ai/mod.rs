@@ -795,8 +795,8 @@ mod tests {
         assert!(handler.target.dist(ball) > 300.0 && handler.target.x < 3500.0, "{handler:?}");
     }
 
-    /// Near the ball a touch is judged half a second ahead and where the robot's own speed carries
-    /// it. Our robot tackles an opponent that has the ball beside our area: a ball dribbled
+    /// Near the ball a touch is judged half a second ahead (a second for a ball an opponent
+    /// dribbles) and where the robot's own speed carries it. Our robot tackles an opponent that has the ball beside our area: a ball dribbled
     /// towards the area is left alone before it gets there (the opponent could shove our robot in
     /// along with it), and so is a still ball our robot runs at so fast that it would stop only
     /// inside. A ball held still or going away, met at a speed that stops in time, is gone for.
@@ -821,6 +821,9 @@ mod tests {
             out.intents.iter().find(|i| i.robot_id == 1).unwrap().action
         };
         assert_eq!(action_with(-900.0, 0.0), "hold_off");
+        // Dribbled slower, the ball would reach the area's margin only after half a second: as the
+        // opponent keeps driving it, it is followed for a whole second.
+        assert_eq!(action_with(-600.0, 0.0), "hold_off");
         assert_eq!(action_with(0.0, -2000.0), "hold_off");
         assert_eq!(action_with(0.0, 0.0), "tackle");
         assert_eq!(action_with(900.0, 0.0), "tackle");

@@ -154,10 +154,10 @@ pub(super) fn back_into_view(ctx: &Ctx, unseen: &[(Body, TimeNs)]) -> (DecisionN
 
 /// A field player's intent, unless it would touch the ball while partly inside a defence area
 /// (a foul): then it holds off a little way back. A ball on our own area's edge is the goalie's.
-/// Near the ball the touch is judged where the ball will be in half a second, and where the
-/// robot's own speed carries it before it can stop: a robot that meets a ball rolling into an
-/// area, or runs at one beside it, cannot break off at the last moment, least of all while an
-/// opponent shoves it along.
+/// Near the ball the touch is judged where the ball will be in half a second (a second while an
+/// opponent dribbles it, as it keeps coming), and where the robot's own speed carries it before
+/// it can stop: a robot that meets a ball rolling into an area, or runs at one beside it, cannot
+/// break off at the last moment, least of all while an opponent shoves it along.
 fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
     let (Some(ball), Some(me)) = (ctx.ball, ctx.our(intent.robot_id)) else { return intent };
     if !intent.avoid_defence_areas || intent.halt || intent.avoid_ball_mm > 0.0 {
@@ -174,7 +174,10 @@ fn without_foul(ctx: &Ctx, intent: Intent) -> Intent {
             .into_iter()
             .any(|side| ctx.cfg.field.near_defence_area(side, p.point(), g.radius_mm + FOUL_MARGIN_MM))
     };
-    let carried_in = close && near_area(contact + ctx.ball_vel * CARRIED_S);
+    // A ball an opponent dribbles keeps coming: it is followed further, so that the robot holds off
+    // before it is caught between that opponent and the area, not once it is.
+    let carried_s = if skills::opponent_holding(ctx).is_some() { DRIBBLED_S } else { CARRIED_S };
+    let carried_in = close && near_area(contact + ctx.ball_vel * carried_s);
     // Braking at the full rate from its speed now, the robot stops v² / 2a further on.
     let stopping_s = me.vel.norm() / (2.0 * g.max_accel_mm_per_s2.max(1.0));
     let run_in = close && near_area(contact + me.vel * stopping_s);
@@ -204,6 +207,8 @@ const FOUL_MARGIN_MM: f64 = 30.0;
 /// How far ahead, seconds, the ball's way is followed for a robot near it: about what a robot
 /// carried along at the ball's speed needs to brake and turn away.
 const CARRIED_S: f64 = 0.5;
+/// [`CARRIED_S`] for a ball an opponent dribbles, seconds.
+const DRIBBLED_S: f64 = 1.0;
 /// Spots round the ball a robot holding off may take.
 const HOLD_OFF_SPOTS: usize = 16;
 
